@@ -1,5 +1,20 @@
 """sb3_core: CORE and its baselines for Stable-Baselines3."""
 
+from sb3_core.common.callbacks import GateCallback, GateLogCallback, StopOnRollbacksCallback
+from sb3_core.common.gate import GATE_PROFILES, GateProfile
+from sb3_core.common.matched import matched_evaluate
+from sb3_core.common.records import GateRecord
+from sb3_core.core import CORE
 from sb3_core.version import __version__
 
-__all__ = ["__version__"]
+__all__ = [
+    "CORE",
+    "GATE_PROFILES",
+    "GateCallback",
+    "GateLogCallback",
+    "GateProfile",
+    "GateRecord",
+    "StopOnRollbacksCallback",
+    "__version__",
+    "matched_evaluate",
+]

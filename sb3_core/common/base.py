@@ -1,0 +1,493 @@
+"""The on-policy machinery shared by CORE, PPO-CVaR and TRPO-U.
+
+Rollout collection with recurrent states, the risk-aware advantages of Eq. 1, the bootstrap ensemble critic of
+Eq. 2 and the per-step uncertainty it yields. Subclasses implement the actor update (``_update_actor``) and
+anything after it (CORE's gate).
+"""
+
+from __future__ import annotations
+
+from copy import deepcopy
+from typing import Any, ClassVar, TypeVar
+
+import numpy as np
+import torch as th
+from gymnasium import spaces
+from sb3_contrib.common.recurrent.type_aliases import RNNStates
+from stable_baselines3.common.buffers import RolloutBuffer
+from stable_baselines3.common.callbacks import BaseCallback
+from stable_baselines3.common.on_policy_algorithm import OnPolicyAlgorithm
+from stable_baselines3.common.policies import BasePolicy
+from stable_baselines3.common.type_aliases import GymEnv, MaybeCallback, Schedule
+from stable_baselines3.common.utils import explained_variance, obs_as_tensor, update_learning_rate
+from stable_baselines3.common.vec_env import VecEnv
+
+from sb3_core.common import ensemble_math, risk
+from sb3_core.common.buffers import ChunkedDictRolloutBuffer, ChunkedRolloutBuffer
+from sb3_core.common.policies import MultiInputRecurrentEnsemblePolicy, RecurrentEnsemblePolicy
+from sb3_core.common.segments import segment_returns
+
+SelfRiskAware = TypeVar("SelfRiskAware", bound="RiskAwareOnPolicyAlgorithm")
+
+
+class NonFiniteError(FloatingPointError):
+    """A loss, gradient or parameter became NaN or infinite during an update."""
+
+
+def _require(condition: bool, message: str) -> None:
+    if not condition:
+        raise ValueError(message)
+
+
+class RiskAwareOnPolicyAlgorithm(OnPolicyAlgorithm):
+    """Base class: recurrent rollouts, CVaR-weighted advantages, bootstrap ensemble critic.
+
+    :param policy: the policy model to use (``MlpLstmPolicy``, ``MlpGruPolicy``, ``MlpPolicy``, ...)
+    :param env: the environment to learn from (if registered in Gym, can be str)
+    :param learning_rate: learning rate of actor and critic, a float or a schedule of the remaining progress
+    :param n_steps: steps per environment per rollout (a multiple of ``chunk_len``)
+    :param batch_size: minibatch size in steps (a multiple of ``chunk_len``)
+    :param n_epochs: epochs over the rollout for the critic (and the actor, for PPO-style updates)
+    :param gamma: discount factor
+    :param gae_lambda: GAE lambda
+    :param ent_coef: entropy coefficient
+    :param vf_coef: value-loss coefficient
+    :param max_grad_norm: gradient clipping norm
+    :param chunk_len: truncated-BPTT length (the paper's 8-step history)
+    :param cvar_alpha: tail level alpha of CVaR_alpha (Eq. 1), in (0, 1]
+    :param cvar_lambda: weight lambda >= 0 of the CVaR term (Eq. 1)
+    :param uncertainty_coef: beta >= 0, the weight of the ensemble uncertainty penalty (Eq. 3)
+    :param robust: False switches off both CVaR and the uncertainty penalty (the no-robust ablation)
+    :param ensemble_coef: weight of the ensemble regression loss in the critic loss
+    :param bootstrap: ``"poisson"`` or ``"bernoulli"`` masks per transition per head
+    :param uncertainty_clip: clamp of the ensemble variance, [0, uncertainty_clip] (the paper uses 5)
+    :param normalize_advantage: normalise advantages per minibatch
+    :param stats_window_size: window of the rollout logging statistics
+    :param tensorboard_log: tensorboard log folder
+    :param policy_kwargs: keyword arguments of the policy
+    :param verbose: 0 none, 1 info, 2 debug
+    :param seed: seed of the random generators
+    :param device: torch device
+    :param _init_setup_model: build the networks at construction
+    """
+
+    policy_aliases: ClassVar[dict[str, type[BasePolicy]]] = {
+        "MlpLstmPolicy": RecurrentEnsemblePolicy,
+        "MultiInputLstmPolicy": MultiInputRecurrentEnsemblePolicy,
+    }
+    # Extra policy kwargs per alias (the GRU and feed-forward variants are the same class)
+    alias_policy_kwargs: ClassVar[dict[str, dict[str, Any]]] = {
+        "MlpLstmPolicy": {"rnn_type": "lstm"},
+        "MultiInputLstmPolicy": {"rnn_type": "lstm"},
+        "MlpGruPolicy": {"rnn_type": "gru", "rnn_hidden_size": 128, "n_rnn_layers": 2, "net_arch": [256, 256]},
+        "MultiInputGruPolicy": {"rnn_type": "gru", "rnn_hidden_size": 128, "n_rnn_layers": 2, "net_arch": [256, 256]},
+        "MlpPolicy": {"rnn_type": None},
+        "MultiInputPolicy": {"rnn_type": None},
+    }
+    rollout_buffer: ChunkedRolloutBuffer | ChunkedDictRolloutBuffer  # type: ignore[assignment]
+    policy: RecurrentEnsemblePolicy
+
+    def __init__(
+        self,
+        policy: str | type[RecurrentEnsemblePolicy],
+        env: GymEnv | str,
+        learning_rate: float | Schedule = 3e-4,
+        n_steps: int = 256,
+        batch_size: int = 256,
+        n_epochs: int = 10,
+        gamma: float = 0.99,
+        gae_lambda: float = 0.95,
+        ent_coef: float = 0.0,
+        vf_coef: float = 0.5,
+        max_grad_norm: float = 0.5,
+        chunk_len: int = 8,
+        cvar_alpha: float = 0.4,
+        cvar_lambda: float = 0.95,
+        uncertainty_coef: float = 0.05,
+        robust: bool = True,
+        ensemble_coef: float = 1.0,
+        bootstrap: str = "poisson",
+        uncertainty_clip: float = 5.0,
+        normalize_advantage: bool = True,
+        stats_window_size: int = 100,
+        tensorboard_log: str | None = None,
+        policy_kwargs: dict[str, Any] | None = None,
+        verbose: int = 0,
+        seed: int | None = None,
+        device: th.device | str = "auto",
+        _init_setup_model: bool = True,
+    ) -> None:
+        # Validate before any environment is built or stepped
+        _require(n_steps >= 1, f"n_steps must be >= 1, got {n_steps}")
+        _require(chunk_len >= 1, f"chunk_len must be >= 1, got {chunk_len}")
+        _require(n_steps % chunk_len == 0, f"n_steps ({n_steps}) must be a multiple of chunk_len ({chunk_len})")
+        _require(batch_size >= chunk_len, f"batch_size ({batch_size}) must be >= chunk_len ({chunk_len})")
+        _require(n_epochs >= 1, f"n_epochs must be >= 1, got {n_epochs}")
+        _require(0.0 < gamma <= 1.0, f"gamma must be in (0, 1], got {gamma}")
+        _require(0.0 <= gae_lambda <= 1.0, f"gae_lambda must be in [0, 1], got {gae_lambda}")
+        risk.validate_alpha(cvar_alpha, name="cvar_alpha")
+        risk.validate_nonneg("cvar_lambda", cvar_lambda)
+        risk.validate_nonneg("uncertainty_coef", uncertainty_coef)
+        risk.validate_nonneg("ent_coef", ent_coef)
+        risk.validate_nonneg("vf_coef", vf_coef)
+        risk.validate_nonneg("ensemble_coef", ensemble_coef)
+        _require(max_grad_norm > 0, f"max_grad_norm must be > 0, got {max_grad_norm}")
+        _require(
+            bootstrap in ("poisson", "bernoulli"), f"bootstrap must be 'poisson' or 'bernoulli', got {bootstrap!r}"
+        )
+        _require(uncertainty_clip > 0, f"uncertainty_clip must be > 0, got {uncertainty_clip}")
+        action_space = getattr(env, "action_space", None)
+        if action_space is not None and not isinstance(action_space, (spaces.Box, spaces.Discrete)):
+            raise ValueError(f"action space must be Box or Discrete, got {action_space}")
+        policy_kwargs = dict(policy_kwargs or {})
+        if isinstance(policy, str):
+            if policy not in self.alias_policy_kwargs:
+                raise ValueError(f"unknown policy {policy!r}; known: {sorted(self.alias_policy_kwargs)}")
+            policy_kwargs = {**self.alias_policy_kwargs[policy], **policy_kwargs}
+            if policy_kwargs.get("lstm_hidden_size") is not None:
+                policy_kwargs.pop("rnn_hidden_size", None)
+            if policy_kwargs.get("n_lstm_layers") is not None:
+                policy_kwargs.pop("n_rnn_layers", None)
+        try:
+            super().__init__(
+                policy,
+                env,
+                learning_rate=learning_rate,
+                n_steps=n_steps,
+                gamma=gamma,
+                gae_lambda=gae_lambda,
+                ent_coef=ent_coef,
+                vf_coef=vf_coef,
+                max_grad_norm=max_grad_norm,
+                use_sde=False,
+                sde_sample_freq=-1,
+                stats_window_size=stats_window_size,
+                tensorboard_log=tensorboard_log,
+                policy_kwargs=policy_kwargs,
+                verbose=verbose,
+                seed=seed,
+                device=device,
+                _init_setup_model=False,
+                supported_action_spaces=(spaces.Box, spaces.Discrete),
+            )
+        except AssertionError as error:
+            # SB3 checks the spaces of an env built from an id with an assert; users get a ValueError
+            raise ValueError(str(error)) from error
+        self.batch_size = batch_size
+        self.n_epochs = n_epochs
+        self.chunk_len = chunk_len
+        self.cvar_alpha = cvar_alpha
+        self.cvar_lambda = cvar_lambda
+        self.uncertainty_coef = uncertainty_coef
+        self.robust = robust
+        self.ensemble_coef = ensemble_coef
+        self.bootstrap = bootstrap
+        self.uncertainty_clip = uncertainty_clip
+        self.normalize_advantage = normalize_advantage
+        self._last_rnn_states: RNNStates | None = None
+        self._last_values_np: np.ndarray | None = None
+        self._last_dones_np: np.ndarray | None = None
+        if _init_setup_model:
+            self._setup_model()
+
+    @classmethod
+    def _get_policy_from_name(cls, policy_name: str) -> type[BasePolicy]:  # type: ignore[override]
+        if policy_name in cls.policy_aliases:
+            return cls.policy_aliases[policy_name]
+        if policy_name.startswith("MultiInput") and policy_name in cls.alias_policy_kwargs:
+            return MultiInputRecurrentEnsemblePolicy
+        if policy_name in cls.alias_policy_kwargs:
+            return RecurrentEnsemblePolicy
+        raise ValueError(f"unknown policy {policy_name!r}; known: {sorted(cls.alias_policy_kwargs)}")
+
+    # ------------------------------------------------------------------ setup
+    def _setup_model(self) -> None:
+        self._setup_lr_schedule()
+        self.set_random_seed(self.seed)
+        self.policy = self.policy_class(  # type: ignore[assignment]
+            self.observation_space, self.action_space, self.lr_schedule, **self.policy_kwargs
+        )
+        self.policy = self.policy.to(self.device)
+        if not isinstance(self.policy, RecurrentEnsemblePolicy):
+            raise ValueError("the policy must subclass sb3_core's RecurrentEnsemblePolicy")
+        encoder = self.policy.actor_encoder
+        n_state_tensors = 0 if encoder is None else encoder.n_state_tensors
+        state_shape = (0, self.n_envs, 0) if encoder is None else (encoder.n_layers, self.n_envs, encoder.hidden_size)
+        buffer_cls = (
+            ChunkedDictRolloutBuffer if isinstance(self.observation_space, spaces.Dict) else ChunkedRolloutBuffer
+        )
+        self.rollout_buffer = buffer_cls(
+            self.n_steps,
+            self.observation_space,  # type: ignore[arg-type]
+            self.action_space,
+            state_shape=state_shape,
+            n_state_tensors=n_state_tensors,
+            n_heads=self.policy.n_ensemble,
+            device=self.device,
+            gamma=self.gamma,
+            gae_lambda=self.gae_lambda,
+            n_envs=self.n_envs,
+        )
+        self._last_rnn_states = self.policy.initial_state(self.n_envs)
+
+    def _excluded_save_params(self) -> list[str]:
+        return [*super()._excluded_save_params(), "_last_rnn_states"]
+
+    def _get_torch_save_params(self) -> tuple[list[str], list[str]]:
+        return ["policy", "policy.optimizer", "policy.critic_optimizer"], []
+
+    def set_env(self, env: GymEnv, force_reset: bool = True) -> None:
+        super().set_env(env, force_reset=force_reset)
+        # Recurrent states follow the number of environments
+        self._last_rnn_states = self.policy.initial_state(self.n_envs)
+
+    # ------------------------------------------------------------------ rollouts
+    def collect_rollouts(
+        self,
+        env: VecEnv,
+        callback: BaseCallback,
+        rollout_buffer: RolloutBuffer,
+        n_rollout_steps: int,
+    ) -> bool:
+        """Collect ``n_rollout_steps`` per environment with the committed policy, storing recurrent states."""
+        assert isinstance(rollout_buffer, (ChunkedRolloutBuffer, ChunkedDictRolloutBuffer))
+        assert self._last_obs is not None, "No previous observation was provided"
+        if self._last_rnn_states is None or (
+            self.policy.is_recurrent and self._last_rnn_states.pi[0].shape[1] != env.num_envs
+        ):
+            self._last_rnn_states = self.policy.initial_state(env.num_envs)
+        self.policy.set_training_mode(False)
+        n_steps = 0
+        rollout_buffer.reset()
+        callback.on_rollout_start()
+        rnn_states = self._last_rnn_states
+        dones = self._last_episode_starts
+        while n_steps < n_rollout_steps:
+            with th.no_grad():
+                obs_tensor = obs_as_tensor(self._last_obs, self.device)  # type: ignore[arg-type]
+                episode_starts = th.as_tensor(self._last_episode_starts, dtype=th.float32, device=self.device)
+                actions, values, log_probs, new_states = self.policy(obs_tensor, rnn_states, episode_starts)
+            actions_np = actions.cpu().numpy()
+            clipped = actions_np
+            if isinstance(self.action_space, spaces.Box):
+                clipped = np.clip(actions_np, self.action_space.low, self.action_space.high)
+            new_obs, rewards, dones, infos = env.step(clipped)
+            self.num_timesteps += env.num_envs
+            callback.update_locals(locals())
+            if not callback.on_step():
+                return False
+            self._update_info_buffer(infos, dones)
+            n_steps += 1
+            if isinstance(self.action_space, spaces.Discrete):
+                actions_np = actions_np.reshape(-1, 1)
+            self._bootstrap_truncations(rewards, dones, infos, new_states)
+            pos = rollout_buffer.pos
+            rollout_buffer.add(
+                self._last_obs,  # type: ignore[arg-type]
+                actions_np,
+                rewards,
+                self._last_episode_starts,  # type: ignore[arg-type]
+                values,
+                log_probs,
+            )
+            rollout_buffer.add_states(pos, rnn_states)
+            self._last_obs = new_obs  # type: ignore[assignment]
+            self._last_episode_starts = dones
+            rnn_states = new_states
+        self._last_rnn_states = rnn_states
+        with th.no_grad():
+            starts = th.as_tensor(dones, dtype=th.float32, device=self.device)
+            latent, _ = self.policy.critic_step(obs_as_tensor(new_obs, self.device), rnn_states.vf, starts)  # type: ignore[arg-type]
+            values = self.policy.value_from_latent(latent)
+        rollout_buffer.compute_returns_and_advantage(last_values=values, dones=dones)
+        self._last_values_np = values.flatten().cpu().numpy()
+        self._last_dones_np = np.asarray(dones, dtype=bool)
+        callback.update_locals(locals())
+        callback.on_rollout_end()
+        return True
+
+    def _bootstrap_truncations(
+        self, rewards: np.ndarray, dones: np.ndarray, infos: list[dict[str, Any]], new_states: RNNStates
+    ) -> None:
+        """Time-limit truncation: add gamma * V(terminal observation) to the reward (SB3 issue #633)."""
+        for idx, done in enumerate(dones):
+            if not (
+                done
+                and infos[idx].get("terminal_observation") is not None
+                and infos[idx].get("TimeLimit.truncated", False)
+            ):
+                continue
+            terminal_obs = self.policy.obs_to_tensor(infos[idx]["terminal_observation"])[0]
+            state = tuple(s[:, idx : idx + 1].contiguous() for s in new_states.vf)
+            with th.no_grad():
+                latent, _ = self.policy.critic_step(terminal_obs, state, th.zeros(1, device=self.device))
+                rewards[idx] += self.gamma * self.policy.value_from_latent(latent).item()
+
+    # ------------------------------------------------------------------ Eq. 1: risk-aware advantages
+    def _compute_risk_advantages(self) -> dict[str, float]:
+        """adv'_t = A_t + lambda * w_i, w_i the Tamar CVaR weight of the segment i holding step t (Eq. 1)."""
+        buf = self.rollout_buffer
+        assert self._last_values_np is not None and self._last_dones_np is not None
+        if not (np.isfinite(buf.rewards).all() and np.isfinite(buf.advantages).all()):
+            raise NonFiniteError("non-finite rewards or advantages in the rollout")
+        seg_ids, seg_returns = segment_returns(
+            buf.rewards, buf.episode_starts, self._last_values_np, self._last_dones_np, self.gamma
+        )
+        lam = self.cvar_lambda if self.robust else 0.0
+        adjusted = risk.risk_weighted_advantages(
+            buf.advantages.reshape(-1), seg_ids.reshape(-1), seg_returns, self.cvar_alpha, lam
+        )
+        buf.risk_advantages[:] = adjusted.reshape(buf.advantages.shape).astype(np.float32)
+        return {
+            "risk/segments": float(len(seg_returns)),
+            "risk/var_alpha": risk.value_at_risk(seg_returns, self.cvar_alpha),
+            "risk/cvar_alpha": risk.cvar(seg_returns, self.cvar_alpha),
+            "risk/mean_return": float(np.mean(seg_returns)),
+        }
+
+    # ------------------------------------------------------------------ Eq. 2: ensemble critic
+    def _fit_critic(self) -> dict[str, float]:
+        """Fit the value function and the M bootstrap Q heads on this rollout (heads batched, own resamples)."""
+        buf = self.rollout_buffer
+        policy = self.policy
+        n = buf.buffer_size * buf.n_envs
+        # Fresh bootstrap resample of this rollout per head, drawn from the torch generator SB3 seeds
+        masks = ensemble_math.bootstrap_masks(policy.n_ensemble, n, th.default_generator, kind=self.bootstrap)
+        buf.bootstrap_weights[:] = masks.numpy().reshape(policy.n_ensemble, buf.buffer_size, buf.n_envs)
+        policy.ensemble.update_target_statistics(th.as_tensor(buf.returns, device=self.device).flatten())
+        value_losses, ensemble_losses = [], []
+        for _ in range(self.n_epochs):
+            for batch in buf.get_chunks(self.chunk_len, self.batch_size):
+                latent = policy.critic_latent_chunks(batch.observations, batch.rnn_states.vf, batch.episode_starts)
+                values = policy.value_from_latent(latent).flatten()
+                value_loss = th.mean((batch.returns - values) ** 2)
+                q = policy.ensemble_q(latent, batch.actions)
+                target = policy.ensemble.standardise(batch.returns)
+                ensemble_loss = ensemble_math.masked_mse(q, target, batch.bootstrap_weights)
+                loss = self.vf_coef * value_loss + self.ensemble_coef * ensemble_loss
+                self._check_finite(loss, "critic loss")
+                policy.critic_optimizer.zero_grad()
+                loss.backward()
+                th.nn.utils.clip_grad_norm_(policy.critic_parameters(), self.max_grad_norm)
+                policy.critic_optimizer.step()
+                value_losses.append(value_loss.item())
+                ensemble_losses.append(ensemble_loss.item())
+        explained = explained_variance(buf.values.flatten(), buf.returns.flatten())
+        return {
+            "train/value_loss": float(np.mean(value_losses)),
+            "train/ensemble_loss": float(np.mean(ensemble_losses)),
+            "train/explained_variance": float(explained),
+        }
+
+    def _score_uncertainty(self) -> float:
+        """Per-step uncertainty Var_m Q^(m)(h_t, a_t), clamped; stored in the buffer. Returns its mean (U^wm)."""
+        buf = self.rollout_buffer
+        flat = buf.uncertainty.reshape(-1)
+        with th.no_grad():
+            for batch in buf.get_chunks(self.chunk_len, None, shuffle=False):
+                latent = self.policy.critic_latent_chunks(batch.observations, batch.rnn_states.vf, batch.episode_starts)
+                u = ensemble_math.ensemble_variance(
+                    self.policy.ensemble_q(latent, batch.actions), self.uncertainty_clip
+                )
+                flat[batch.flat_index.cpu().numpy()] = u.cpu().numpy()
+        return float(flat.mean())
+
+    # ------------------------------------------------------------------ helpers for subclasses
+    def _update_learning_rates(self, scale: float = 1.0) -> float:
+        lr = self.lr_schedule(self._current_progress_remaining) * scale
+        update_learning_rate(self.policy.optimizer, lr)
+        update_learning_rate(self.policy.critic_optimizer, lr)
+        self.logger.record("train/learning_rate", lr)
+        return lr
+
+    @staticmethod
+    def _check_finite(tensor: th.Tensor, what: str) -> None:
+        if not bool(th.isfinite(tensor).all()):
+            raise NonFiniteError(f"non-finite {what}")
+
+    def actor_state(self) -> dict[str, Any]:
+        """A deep copy of the gated state: actor parameters and buffers, and the actor optimiser state."""
+        return {
+            "params": [p.detach().clone() for p in self.policy.actor_parameters()],
+            "optimizer": deepcopy(self.policy.optimizer.state_dict()),
+        }
+
+    def load_actor_state(self, state: dict[str, Any]) -> None:
+        with th.no_grad():
+            for p, saved in zip(self.policy.actor_parameters(), state["params"], strict=True):
+                p.copy_(saved)
+        self.policy.optimizer.load_state_dict(deepcopy(state["optimizer"]))
+
+    def critic_state(self) -> dict[str, Any]:
+        """A deep copy of the critic (value function and ensemble) and its optimiser state."""
+        return {
+            "params": [p.detach().clone() for p in self.policy.critic_parameters()],
+            "buffers": {k: v.clone() for k, v in self.policy.ensemble.named_buffers()},
+            "optimizer": deepcopy(self.policy.critic_optimizer.state_dict()),
+        }
+
+    def load_critic_state(self, state: dict[str, Any]) -> None:
+        with th.no_grad():
+            for p, saved in zip(self.policy.critic_parameters(), state["params"], strict=True):
+                p.copy_(saved)
+            for name, buffer in self.policy.ensemble.named_buffers():
+                buffer.copy_(state["buffers"][name])
+        self.policy.critic_optimizer.load_state_dict(deepcopy(state["optimizer"]))
+
+    def _rollout_kl(self, reference: list[th.Tensor]) -> float:
+        """Mean KL(pi_theta || pi_ref) over the whole rollout, pi_ref's distribution parameters given."""
+        kls = []
+        with th.no_grad():
+            for batch, ref in zip(
+                self.rollout_buffer.get_chunks(self.chunk_len, None, shuffle=False), reference, strict=True
+            ):
+                dist = self.policy.actor_distribution_chunks(
+                    batch.observations, batch.rnn_states.pi, batch.episode_starts
+                )
+                kls.append(self._kl_to(dist, ref))
+        return float(th.cat(kls).mean().item())
+
+    def _distribution_params(self) -> list[th.Tensor]:
+        """The current actor's distribution parameters on the whole rollout (for exact KL later)."""
+        out = []
+        with th.no_grad():
+            for batch in self.rollout_buffer.get_chunks(self.chunk_len, None, shuffle=False):
+                dist = self.policy.actor_distribution_chunks(
+                    batch.observations, batch.rnn_states.pi, batch.episode_starts
+                )
+                out.append(self._dist_tensor(dist))
+        return out
+
+    @staticmethod
+    def _dist_tensor(dist: Any) -> th.Tensor:
+        inner = dist.distribution
+        if isinstance(inner, th.distributions.Normal):
+            return th.stack([inner.loc, inner.scale])
+        return inner.logits
+
+    @staticmethod
+    def _kl_to(dist: Any, ref: th.Tensor) -> th.Tensor:
+        """Exact KL(dist || ref) per step (summed over action dimensions for a diagonal Gaussian)."""
+        inner = dist.distribution
+        if isinstance(inner, th.distributions.Normal):
+            ref_dist = th.distributions.Normal(ref[0], ref[1])
+            return th.distributions.kl_divergence(inner, ref_dist).sum(dim=-1)
+        return th.distributions.kl_divergence(inner, th.distributions.Categorical(logits=ref))
+
+    def learn(
+        self: SelfRiskAware,
+        total_timesteps: int,
+        callback: MaybeCallback = None,
+        log_interval: int = 1,
+        tb_log_name: str = "RiskAware",
+        reset_num_timesteps: bool = True,
+        progress_bar: bool = False,
+    ) -> SelfRiskAware:
+        return super().learn(
+            total_timesteps=total_timesteps,
+            callback=callback,
+            log_interval=log_interval,
+            tb_log_name=tb_log_name,
+            reset_num_timesteps=reset_num_timesteps,
+            progress_bar=progress_bar,
+        )

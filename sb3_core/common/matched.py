@@ -1,0 +1,299 @@
+"""Matched-seed evaluation: several policies on exactly the same episodes.
+
+A seed fixes the environment's reset randomness and its shift condition (the ``reset(seed=...)`` contract of
+``sb3_core.envs``) and, in stochastic mode, the action noise: each seed owns a noise stream that every compared
+policy consumes in the same order (common random numbers), so two policies differ only by their parameters.
+All seeds are stepped together, one batched forward pass of the policy per time step.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field
+from typing import Any, Protocol
+
+import gymnasium as gym
+import numpy as np
+import torch as th
+from gymnasium import spaces
+
+from sb3_core.common.ensemble_math import ensemble_variance
+from sb3_core.common.policies import RecurrentEnsemblePolicy, sample_with_noise
+
+EnvFactory = Callable[[], gym.Env]
+
+
+@dataclass
+class MatchedEpisodes:
+    """Per-seed outcome of one policy on a matched seed set."""
+
+    seeds: list[int]
+    returns: np.ndarray  # undiscounted episode return (within the horizon)
+    successes: np.ndarray  # bool: ``info["success"]`` was truthy at any step
+    lengths: np.ndarray
+    shifts: list[Any]  # ``info["shift"]`` at reset (None when the env reports none)
+    uncertainty: np.ndarray  # mean per-step ensemble variance along the trajectory (NaN when not measured)
+    env_steps: int = 0
+
+    def to_dict(self) -> dict[str, Any]:
+        return {
+            "seeds": list(self.seeds),
+            "returns": self.returns.tolist(),
+            "successes": self.successes.astype(bool).tolist(),
+            "lengths": self.lengths.tolist(),
+            "shifts": self.shifts,
+            "uncertainty": self.uncertainty.tolist(),
+        }
+
+
+class PolicyAdapter(Protocol):
+    """What the evaluator needs of a policy: batched steps with optional external noise."""
+
+    def initial_state(self, n: int) -> Any: ...
+
+    def act(
+        self, obs: np.ndarray | dict[str, np.ndarray], state: Any, starts: np.ndarray, noise: np.ndarray | None
+    ) -> tuple[np.ndarray, Any, np.ndarray | None]: ...
+
+    def noise_shape(self) -> tuple[int, ...]: ...
+
+
+def _clip(actions: np.ndarray, space: spaces.Space) -> np.ndarray:
+    if isinstance(space, spaces.Box):
+        return np.clip(actions, space.low, space.high)
+    return actions
+
+
+def _noise_shape(space: spaces.Space) -> tuple[int, ...]:
+    if isinstance(space, spaces.Discrete):
+        return (int(space.n),)
+    return tuple(space.shape or ())
+
+
+class EnsemblePolicyAdapter:
+    """Adapter for sb3_core policies; also measures Var_m Q^(m)(h_t, a_t) along the trajectory."""
+
+    def __init__(self, policy: RecurrentEnsemblePolicy, deterministic: bool, uncertainty_clip: float = 5.0) -> None:
+        self.policy = policy
+        self.deterministic = deterministic
+        self.uncertainty_clip = uncertainty_clip
+
+    def initial_state(self, n: int) -> Any:
+        return self.policy.initial_state(n)
+
+    def noise_shape(self) -> tuple[int, ...]:
+        return _noise_shape(self.policy.action_space)
+
+    def act(
+        self, obs: Any, state: Any, starts: np.ndarray, noise: np.ndarray | None
+    ) -> tuple[np.ndarray, Any, np.ndarray]:
+        policy = self.policy
+        with th.no_grad():
+            obs_t, _ = policy.obs_to_tensor(obs)
+            starts_t = th.as_tensor(starts, dtype=th.float32, device=policy.device)
+            dist, pi_state = policy.actor_step(obs_t, state.pi, starts_t)
+            if self.deterministic or noise is None:
+                actions = dist.get_actions(deterministic=self.deterministic)
+            else:
+                actions = sample_with_noise(dist, th.as_tensor(noise, dtype=th.float32, device=policy.device))
+            latent, vf_state = policy.critic_step(obs_t, state.vf, starts_t)
+            u = ensemble_variance(policy.ensemble_q(latent, actions), self.uncertainty_clip)
+        new_state = type(state)(pi_state, vf_state)
+        return actions.cpu().numpy().reshape(len(starts), *policy.action_space.shape), new_state, u.cpu().numpy()
+
+
+class SB3ModelAdapter:
+    """Adapter for any SB3 / sb3-contrib model (PPO, RecurrentPPO, TRPO, ...).
+
+    Stochastic common-random-number sampling needs the action distribution; it is used for actor-critic
+    policies (recurrent or not). Other policies fall back to ``model.predict``.
+    """
+
+    def __init__(self, model: Any, deterministic: bool) -> None:
+        self.model = model
+        self.policy = model.policy if hasattr(model, "policy") else model
+        self.deterministic = deterministic
+        self.recurrent = hasattr(self.policy, "lstm_hidden_state_shape")
+
+    def initial_state(self, n: int) -> Any:
+        if not self.recurrent:
+            return None
+        layers, _, hidden = self.policy.lstm_hidden_state_shape
+        zeros = th.zeros((layers, n, hidden), device=self.policy.device)
+        return (zeros, zeros.clone())
+
+    def noise_shape(self) -> tuple[int, ...]:
+        return _noise_shape(self.policy.action_space)
+
+    def act(self, obs: Any, state: Any, starts: np.ndarray, noise: np.ndarray | None) -> tuple[np.ndarray, Any, None]:
+        policy = self.policy
+        if not hasattr(policy, "get_distribution"):
+            actions, _ = self.model.predict(obs, deterministic=self.deterministic)
+            return actions, state, None
+        with th.no_grad():
+            obs_t, _ = policy.obs_to_tensor(obs)
+            if self.recurrent:
+                starts_t = th.as_tensor(starts, dtype=th.float32, device=policy.device)
+                dist, state = policy.get_distribution(obs_t, state, starts_t)
+            else:
+                dist = policy.get_distribution(obs_t)
+            if self.deterministic or noise is None:
+                actions = dist.get_actions(deterministic=self.deterministic)
+            else:
+                actions = sample_with_noise(dist, th.as_tensor(noise, dtype=th.float32, device=policy.device))
+        return actions.cpu().numpy().reshape(len(starts), *policy.action_space.shape), state, None
+
+
+def as_adapter(policy_or_model: Any, deterministic: bool, uncertainty_clip: float = 5.0) -> PolicyAdapter:
+    if isinstance(policy_or_model, RecurrentEnsemblePolicy):
+        return EnsemblePolicyAdapter(policy_or_model, deterministic, uncertainty_clip)
+    policy = getattr(policy_or_model, "policy", None)
+    if isinstance(policy, RecurrentEnsemblePolicy):
+        return EnsemblePolicyAdapter(policy, deterministic, uncertainty_clip)
+    return SB3ModelAdapter(policy_or_model, deterministic)
+
+
+@dataclass
+class MatchedEnvPool:
+    """One environment per seed, built once from a factory and reused across evaluations."""
+
+    factory: EnvFactory
+    envs: list[gym.Env] = field(default_factory=list)
+
+    def get(self, n: int) -> list[gym.Env]:
+        while len(self.envs) < n:
+            self.envs.append(self.factory())
+        return self.envs[:n]
+
+    def close(self) -> None:
+        for env in self.envs:
+            env.close()
+        self.envs = []
+
+
+def _stack(observations: list[Any]) -> np.ndarray | dict[str, np.ndarray]:
+    if isinstance(observations[0], dict):
+        return {k: np.stack([o[k] for o in observations]) for k in observations[0]}
+    return np.stack(observations)
+
+
+def run_matched_episodes(
+    policy: Any,
+    envs: Sequence[gym.Env],
+    seeds: Sequence[int],
+    deterministic: bool = True,
+    horizon: int | None = None,
+    noise_seed: int = 0,
+    obs_normalizer: Callable[[Any], Any] | None = None,
+    uncertainty_clip: float = 5.0,
+) -> MatchedEpisodes:
+    """Run one episode per seed for ``policy``, all seeds stepped together.
+
+    :param policy: an sb3_core policy or model, or any SB3 model
+    :param envs: one environment per seed (``len(envs) >= len(seeds)``)
+    :param seeds: the matched seed set; ``envs[i].reset(seed=seeds[i])``
+    :param deterministic: deterministic actions; otherwise common-random-number sampling
+    :param horizon: stop each episode after this many steps (None: until it ends)
+    :param noise_seed: seeds the per-seed action-noise streams (together with each seed)
+    :param obs_normalizer: applied to observations before the policy (e.g. ``VecNormalize.normalize_obs``)
+    :param uncertainty_clip: clamp of the ensemble variance for sb3_core policies
+    """
+    n = len(seeds)
+    if n < 1:
+        raise ValueError("seeds must hold at least one seed")
+    if len(envs) < n:
+        raise ValueError(f"need one environment per seed: {len(envs)} envs for {n} seeds")
+    if horizon is not None and horizon < 1:
+        raise ValueError(f"horizon must be >= 1 or None, got {horizon}")
+    adapter = as_adapter(policy, deterministic, uncertainty_clip)
+    noise_rngs = [np.random.default_rng(np.random.SeedSequence([int(noise_seed), int(s)])) for s in seeds]
+    noise_shape = adapter.noise_shape()
+    discrete = isinstance(envs[0].action_space, spaces.Discrete)
+
+    observations, shifts = [], []
+    for env, seed in zip(envs, seeds, strict=False):
+        obs, info = env.reset(seed=int(seed))
+        observations.append(obs)
+        shifts.append(info.get("shift"))
+    returns = np.zeros(n)
+    lengths = np.zeros(n, dtype=np.int64)
+    successes = np.zeros(n, dtype=bool)
+    u_sum = np.zeros(n)
+    u_measured = False
+    active = np.ones(n, dtype=bool)
+    starts = np.ones(n, dtype=np.float32)
+    state = adapter.initial_state(n)
+    while active.any():
+        batch = _stack(observations)
+        if obs_normalizer is not None:
+            batch = obs_normalizer(batch)
+        noise = None
+        if not deterministic:
+            noise = np.zeros((n, *noise_shape), dtype=np.float32)
+            for i in np.flatnonzero(active):
+                noise[i] = (
+                    noise_rngs[i].uniform(size=noise_shape) if discrete else noise_rngs[i].standard_normal(noise_shape)
+                )
+        actions, state, u = adapter.act(batch, state, starts, noise)
+        starts = np.zeros(n, dtype=np.float32)
+        for i in np.flatnonzero(active):
+            action = actions[i]
+            if discrete:
+                action = int(np.asarray(action).reshape(()))
+            else:
+                action = _clip(action, envs[i].action_space)
+            obs, reward, terminated, truncated, info = envs[i].step(action)
+            returns[i] += float(reward)
+            lengths[i] += 1
+            successes[i] |= bool(info.get("success", False))
+            if u is not None:
+                u_sum[i] += float(u[i])
+                u_measured = True
+            observations[i] = obs
+            if terminated or truncated or (horizon is not None and lengths[i] >= horizon):
+                active[i] = False
+    uncertainty = u_sum / np.maximum(lengths, 1) if u_measured else np.full(n, np.nan)
+    return MatchedEpisodes(
+        seeds=[int(s) for s in seeds],
+        returns=returns,
+        successes=successes,
+        lengths=lengths,
+        shifts=shifts,
+        uncertainty=uncertainty,
+        env_steps=int(lengths.sum()),
+    )
+
+
+def matched_evaluate(
+    policies: Sequence[Any] | Any,
+    env: str | EnvFactory,
+    seeds: Sequence[int],
+    deterministic: bool = True,
+    horizon: int | None = None,
+    noise_seed: int = 0,
+    obs_normalizer: Callable[[Any], Any] | None = None,
+    env_kwargs: dict[str, Any] | None = None,
+) -> list[MatchedEpisodes]:
+    """Evaluate each policy on exactly the same episodes (one per seed).
+
+    :param policies: one model / policy or a sequence of them (SB3 models, recurrent or not, sb3_core models)
+    :param env: a registered env id or a factory returning a fresh ``gym.Env``
+    :param seeds: the matched seeds
+    :param deterministic: deterministic actions, or stochastic actions with common random numbers per seed
+    :param horizon: optional cap on episode length
+    :param noise_seed: seeds the common action-noise streams
+    :param obs_normalizer: observation normaliser applied before every policy (e.g. from ``VecNormalize``)
+    :param env_kwargs: keyword arguments of ``gym.make`` when ``env`` is an id
+    :return: one :class:`MatchedEpisodes` per policy, in order
+    """
+    if not isinstance(policies, (list, tuple)):
+        policies = [policies]
+    factory: EnvFactory = (lambda: gym.make(env, **(env_kwargs or {}))) if isinstance(env, str) else env
+    pool = MatchedEnvPool(factory)
+    try:
+        envs = pool.get(len(seeds))
+        return [
+            run_matched_episodes(p, envs, seeds, deterministic, horizon, noise_seed, obs_normalizer) for p in policies
+        ]
+    finally:
+        pool.close()

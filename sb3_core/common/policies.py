@@ -1,0 +1,389 @@
+"""Recurrent actor-critic with a bootstrap ensemble critic, shared by CORE, PPO-CVaR and TRPO-U.
+
+The actor (its feature extractor, history encoder, MLP and action head) and the critic (its own feature
+extractor and encoder, the value head and the ensemble heads) have disjoint parameters and separate optimisers.
+The gate of CORE commits or rolls back the actor alone; the critic keeps learning whatever the decision.
+"""
+
+from __future__ import annotations
+
+from typing import Any, NamedTuple
+
+import numpy as np
+import torch as th
+from gymnasium import spaces
+from sb3_contrib.common.recurrent.type_aliases import RNNStates
+from stable_baselines3.common.distributions import CategoricalDistribution, DiagGaussianDistribution, Distribution
+from stable_baselines3.common.policies import ActorCriticPolicy, BasePolicy
+from stable_baselines3.common.torch_layers import (
+    BaseFeaturesExtractor,
+    CombinedExtractor,
+    FlattenExtractor,
+    MlpExtractor,
+)
+from stable_baselines3.common.type_aliases import Schedule
+from torch import nn
+
+from sb3_core.common.ensemble import EnsembleQ
+from sb3_core.common.recurrent import RNN_TYPES, RecurrentEncoder, RNNState
+
+
+class ChunkEvaluation(NamedTuple):
+    values: th.Tensor
+    log_prob: th.Tensor
+    entropy: th.Tensor | None
+    distribution: Distribution
+    critic_latent: th.Tensor
+
+
+class RecurrentEnsemblePolicy(ActorCriticPolicy):
+    """Actor-critic policy with optional recurrent history encoders and an ensemble of Q heads.
+
+    Keyword arguments mirror sb3-contrib's ``RecurrentActorCriticPolicy``; ``lstm_hidden_size`` and
+    ``n_lstm_layers`` are accepted as aliases of ``rnn_hidden_size`` and ``n_rnn_layers``.
+
+    :param observation_space: observation space
+    :param action_space: action space (Box or Discrete)
+    :param lr_schedule: learning rate schedule
+    :param net_arch: MLP heads after the encoders (``dict(pi=[...], vf=[...])`` or a list for both)
+    :param activation_fn: activation of the MLP heads
+    :param ortho_init: orthogonal initialisation of the MLP heads
+    :param use_sde: not supported (must be False)
+    :param log_std_init: initial log standard deviation (Box actions)
+    :param features_extractor_class: features extractor (one for the actor, one for the critic)
+    :param features_extractor_kwargs: keyword arguments of the features extractor
+    :param share_features_extractor: must stay False when the extractor has parameters, so that actor and
+        critic parameters are disjoint
+    :param normalize_images: divide image observations by 255
+    :param optimizer_class: optimiser of both the actor and the critic
+    :param optimizer_kwargs: keyword arguments of the optimiser (excluding the learning rate)
+    :param rnn_type: ``"lstm"``, ``"gru"`` or ``None`` (feed-forward: the no-history ablation)
+    :param rnn_hidden_size: hidden units per recurrent layer
+    :param n_rnn_layers: number of recurrent layers
+    :param n_ensemble: number of bootstrap Q heads M
+    :param ensemble_net_arch: hidden layers of each Q head
+    """
+
+    def __init__(
+        self,
+        observation_space: spaces.Space,
+        action_space: spaces.Space,
+        lr_schedule: Schedule,
+        net_arch: list[int] | dict[str, list[int]] | None = None,
+        activation_fn: type[nn.Module] = nn.Tanh,
+        ortho_init: bool = True,
+        use_sde: bool = False,
+        log_std_init: float = 0.0,
+        full_std: bool = True,
+        use_expln: bool = False,
+        squash_output: bool = False,
+        features_extractor_class: type[BaseFeaturesExtractor] = FlattenExtractor,
+        features_extractor_kwargs: dict[str, Any] | None = None,
+        share_features_extractor: bool = False,
+        normalize_images: bool = True,
+        optimizer_class: type[th.optim.Optimizer] = th.optim.Adam,
+        optimizer_kwargs: dict[str, Any] | None = None,
+        rnn_type: str | None = "lstm",
+        rnn_hidden_size: int | None = None,
+        n_rnn_layers: int | None = None,
+        n_ensemble: int = 5,
+        ensemble_net_arch: list[int] | None = None,
+        lstm_hidden_size: int | None = None,
+        n_lstm_layers: int | None = None,
+    ) -> None:
+        if use_sde:
+            raise ValueError("use_sde is not supported by sb3_core policies")
+        if squash_output:
+            raise ValueError("squash_output is not supported by sb3_core policies")
+        if not isinstance(action_space, (spaces.Box, spaces.Discrete)):
+            raise ValueError(f"action space must be Box or Discrete, got {type(action_space).__name__}")
+        if rnn_type is not None and rnn_type not in RNN_TYPES:
+            raise ValueError(f"rnn_type must be one of {RNN_TYPES} or None, got {rnn_type!r}")
+        if rnn_hidden_size is not None and lstm_hidden_size is not None:
+            raise ValueError("pass either rnn_hidden_size or its alias lstm_hidden_size, not both")
+        if n_rnn_layers is not None and n_lstm_layers is not None:
+            raise ValueError("pass either n_rnn_layers or its alias n_lstm_layers, not both")
+        self.rnn_type = rnn_type
+        self.rnn_hidden_size = int(rnn_hidden_size or lstm_hidden_size or 128)
+        self.n_rnn_layers = int(n_rnn_layers or n_lstm_layers or 1)
+        self.n_ensemble = n_ensemble
+        self.ensemble_net_arch = list(ensemble_net_arch) if ensemble_net_arch is not None else [64, 64]
+        # The MLP heads see the encoder output; set before ActorCriticPolicy builds them
+        self._latent_input_dim: int | None = None
+        super().__init__(
+            observation_space,
+            action_space,
+            lr_schedule,
+            net_arch=net_arch,
+            activation_fn=activation_fn,
+            ortho_init=ortho_init,
+            use_sde=False,
+            log_std_init=log_std_init,
+            full_std=full_std,
+            use_expln=use_expln,
+            squash_output=False,
+            features_extractor_class=features_extractor_class,
+            features_extractor_kwargs=features_extractor_kwargs,
+            share_features_extractor=share_features_extractor,
+            normalize_images=normalize_images,
+            optimizer_class=optimizer_class,
+            optimizer_kwargs=optimizer_kwargs,
+        )
+        if share_features_extractor and any(True for _ in self.features_extractor.parameters()):
+            raise ValueError(
+                "share_features_extractor=True with a trainable extractor would couple actor and critic; "
+                "sb3_core keeps them disjoint so that a rollback restores the actor alone"
+            )
+        if rnn_type is None:
+            self.actor_encoder: RecurrentEncoder | None = None
+            self.critic_encoder: RecurrentEncoder | None = None
+        else:
+            self.actor_encoder = RecurrentEncoder(self.features_dim, self.rnn_hidden_size, self.n_rnn_layers, rnn_type)
+            self.critic_encoder = RecurrentEncoder(self.features_dim, self.rnn_hidden_size, self.n_rnn_layers, rnn_type)
+        self.ensemble = EnsembleQ(self.latent_dim + self.action_input_dim, n_ensemble, self.ensemble_net_arch)
+        # Disjoint parameter groups, each with its own optimiser
+        self.optimizer = self.optimizer_class(self.actor_parameters(), lr=lr_schedule(1), **self.optimizer_kwargs)
+        self.critic_optimizer = self.optimizer_class(
+            self.critic_parameters(), lr=lr_schedule(1), **self.optimizer_kwargs
+        )
+
+    # ------------------------------------------------------------------ construction
+    @property
+    def latent_dim(self) -> int:
+        """Dimension of the encoder output (the history latent h_t)."""
+        return self.features_dim if self.rnn_type is None else self.rnn_hidden_size
+
+    @property
+    def action_input_dim(self) -> int:
+        if isinstance(self.action_space, spaces.Discrete):
+            return int(self.action_space.n)
+        return int(np.prod(self.action_space.shape))
+
+    @property
+    def is_recurrent(self) -> bool:
+        return self.rnn_type is not None
+
+    def _build_mlp_extractor(self) -> None:
+        latent = self.features_dim if self.rnn_type is None else self.rnn_hidden_size
+        self.mlp_extractor = MlpExtractor(
+            latent, net_arch=self.net_arch, activation_fn=self.activation_fn, device=self.device
+        )
+
+    def _get_constructor_parameters(self) -> dict[str, Any]:
+        data = super()._get_constructor_parameters()
+        data.update(
+            rnn_type=self.rnn_type,
+            rnn_hidden_size=self.rnn_hidden_size,
+            n_rnn_layers=self.n_rnn_layers,
+            n_ensemble=self.n_ensemble,
+            ensemble_net_arch=self.ensemble_net_arch,
+            share_features_extractor=self.share_features_extractor,
+        )
+        for key in ("use_sde", "squash_output", "full_std", "use_expln"):
+            data.pop(key, None)
+        return data
+
+    def actor_modules(self) -> list[nn.Module]:
+        modules: list[nn.Module] = [self.pi_features_extractor, self.mlp_extractor.policy_net, self.action_net]
+        if self.actor_encoder is not None:
+            modules.append(self.actor_encoder)
+        return modules
+
+    def actor_parameters(self) -> list[nn.Parameter]:
+        """The parameters the gate commits or rolls back (theta)."""
+        params = [p for m in self.actor_modules() for p in m.parameters()]
+        if isinstance(self.action_dist, DiagGaussianDistribution):
+            params.append(self.log_std)
+        return params
+
+    def critic_parameters(self) -> list[nn.Parameter]:
+        """Value function and ensemble parameters (phi): trained every iteration, never gated."""
+        modules: list[nn.Module] = [self.mlp_extractor.value_net, self.value_net, self.ensemble]
+        if not self.share_features_extractor:
+            modules.append(self.vf_features_extractor)
+        if self.critic_encoder is not None:
+            modules.append(self.critic_encoder)
+        return [p for m in modules for p in m.parameters()]
+
+    def initial_state(self, batch_size: int) -> RNNStates:
+        """Zero recurrent states for ``batch_size`` environments (empty tuples for a feed-forward policy)."""
+        if self.actor_encoder is None or self.critic_encoder is None:
+            return RNNStates((), ())
+        return RNNStates(
+            self.actor_encoder.initial_state(batch_size, self.device),
+            self.critic_encoder.initial_state(batch_size, self.device),
+        )
+
+    # ------------------------------------------------------------------ helpers
+    def _features(self, obs: th.Tensor | dict[str, th.Tensor], which: str) -> th.Tensor:
+        extractor = self.pi_features_extractor if which == "pi" else self.vf_features_extractor
+        # BasePolicy's version: one extractor at a time, whether shared or not
+        return BasePolicy.extract_features(self, obs, extractor)  # type: ignore[arg-type]
+
+    def encode_actions(self, actions: th.Tensor) -> th.Tensor:
+        """Actions as ensemble inputs: one-hot for Discrete, flattened for Box."""
+        if isinstance(self.action_space, spaces.Discrete):
+            return nn.functional.one_hot(actions.long().flatten(), int(self.action_space.n)).float()
+        return actions.reshape(actions.shape[0], -1).float()
+
+    def ensemble_q(self, critic_latent: th.Tensor, actions: th.Tensor) -> th.Tensor:
+        """Standardised Q^(m)(h_t, a_t) for every head: (M, N). The latent is detached: the heads do not
+        shape the value function's encoder."""
+        return self.ensemble(th.cat([critic_latent.detach(), self.encode_actions(actions)], dim=1))
+
+    # ------------------------------------------------------------------ one step (rollouts, gate, predict)
+    def actor_step(
+        self, obs: th.Tensor | dict[str, th.Tensor], state: RNNState, episode_starts: th.Tensor
+    ) -> tuple[Distribution, RNNState]:
+        latent = self._features(obs, "pi")
+        if self.actor_encoder is not None:
+            latent, state = self.actor_encoder.step(latent, state, episode_starts)
+        return self._get_action_dist_from_latent(self.mlp_extractor.forward_actor(latent)), state
+
+    def critic_step(
+        self, obs: th.Tensor | dict[str, th.Tensor], state: RNNState, episode_starts: th.Tensor
+    ) -> tuple[th.Tensor, RNNState]:
+        """:return: the critic's history latent and its new state"""
+        latent = self._features(obs, "vf")
+        if self.critic_encoder is not None:
+            latent, state = self.critic_encoder.step(latent, state, episode_starts)
+        return latent, state
+
+    def value_from_latent(self, critic_latent: th.Tensor) -> th.Tensor:
+        return self.value_net(self.mlp_extractor.forward_critic(critic_latent))
+
+    def forward(  # type: ignore[override]
+        self,
+        obs: th.Tensor,
+        rnn_states: RNNStates,
+        episode_starts: th.Tensor,
+        deterministic: bool = False,
+    ) -> tuple[th.Tensor, th.Tensor, th.Tensor, RNNStates]:
+        """One rollout step: actions, values, log-probabilities and the new states."""
+        distribution, pi_state = self.actor_step(obs, rnn_states.pi, episode_starts)
+        critic_latent, vf_state = self.critic_step(obs, rnn_states.vf, episode_starts)
+        actions = distribution.get_actions(deterministic=deterministic)
+        log_prob = distribution.log_prob(actions)
+        values = self.value_from_latent(critic_latent)
+        actions = actions.reshape((-1, *self.action_space.shape))  # type: ignore[misc]
+        return actions, values, log_prob, RNNStates(pi_state, vf_state)
+
+    def predict_values(  # type: ignore[override]
+        self, obs: th.Tensor, state: RNNState = (), episode_starts: th.Tensor | None = None
+    ) -> th.Tensor:
+        if episode_starts is None:
+            episode_starts = th.zeros(self._batch_size(obs), device=self.device)
+        latent, _ = self.critic_step(obs, state, episode_starts)
+        return self.value_from_latent(latent)
+
+    def _batch_size(self, obs: th.Tensor | dict[str, th.Tensor]) -> int:
+        if isinstance(obs, dict):
+            return int(next(iter(obs.values())).shape[0])
+        return int(obs.shape[0])
+
+    # ------------------------------------------------------------------ chunks (training)
+    def _encode_chunks(
+        self, features: th.Tensor, encoder: RecurrentEncoder | None, state: RNNState, episode_starts: th.Tensor
+    ) -> th.Tensor:
+        if encoder is None:
+            return features
+        return encoder.forward_chunks(features, state, episode_starts)
+
+    def actor_distribution_chunks(
+        self, obs: th.Tensor | dict[str, th.Tensor], state: RNNState, episode_starts: th.Tensor
+    ) -> Distribution:
+        latent = self._encode_chunks(self._features(obs, "pi"), self.actor_encoder, state, episode_starts)
+        return self._get_action_dist_from_latent(self.mlp_extractor.forward_actor(latent))
+
+    def critic_latent_chunks(
+        self, obs: th.Tensor | dict[str, th.Tensor], state: RNNState, episode_starts: th.Tensor
+    ) -> th.Tensor:
+        return self._encode_chunks(self._features(obs, "vf"), self.critic_encoder, state, episode_starts)
+
+    def evaluate_chunks(
+        self,
+        obs: th.Tensor | dict[str, th.Tensor],
+        actions: th.Tensor,
+        rnn_states: RNNStates,
+        episode_starts: th.Tensor,
+    ) -> ChunkEvaluation:
+        """Values, log-likelihoods and entropy for a batch of chunks (flattened chunk-major)."""
+        distribution = self.actor_distribution_chunks(obs, rnn_states.pi, episode_starts)
+        critic_latent = self.critic_latent_chunks(obs, rnn_states.vf, episode_starts)
+        if isinstance(self.action_space, spaces.Discrete):
+            actions = actions.long().flatten()
+        log_prob = distribution.log_prob(actions)
+        values = self.value_from_latent(critic_latent).flatten()
+        return ChunkEvaluation(values, log_prob, distribution.entropy(), distribution, critic_latent)
+
+    # ------------------------------------------------------------------ SB3 prediction API
+    def _predict(  # type: ignore[override]
+        self,
+        observation: th.Tensor,
+        state: RNNState = (),
+        episode_starts: th.Tensor | None = None,
+        deterministic: bool = False,
+    ) -> tuple[th.Tensor, RNNState]:
+        if episode_starts is None:
+            episode_starts = th.zeros(self._batch_size(observation), device=self.device)
+        distribution, state = self.actor_step(observation, state, episode_starts)
+        return distribution.get_actions(deterministic=deterministic), state
+
+    def predict(  # type: ignore[override]
+        self,
+        observation: np.ndarray | dict[str, np.ndarray],
+        state: tuple[np.ndarray, ...] | None = None,
+        episode_start: np.ndarray | None = None,
+        deterministic: bool = False,
+    ) -> tuple[np.ndarray, tuple[np.ndarray, ...] | None]:
+        """Same contract as ``RecurrentPPO``'s policy: pass back the returned state with ``episode_start``.
+
+        A feed-forward policy returns ``None`` as its state.
+        """
+        self.set_training_mode(False)
+        obs_tensor, vectorized_env = self.obs_to_tensor(observation)
+        n_envs = self._batch_size(obs_tensor)
+        if self.actor_encoder is None:
+            state_t: RNNState = ()
+        elif state is None:
+            state_t = self.actor_encoder.initial_state(n_envs, self.device)
+        else:
+            state_t = tuple(th.as_tensor(np.asarray(s), dtype=th.float32, device=self.device) for s in state)
+        if episode_start is None:
+            episode_start = np.zeros(n_envs, dtype=bool)
+        with th.no_grad():
+            starts = th.as_tensor(np.asarray(episode_start), dtype=th.float32, device=self.device).reshape(n_envs)
+            actions_t, new_state = self._predict(obs_tensor, state_t, starts, deterministic=deterministic)
+        actions = actions_t.cpu().numpy().reshape((-1, *self.action_space.shape))  # type: ignore[misc]
+        if isinstance(self.action_space, spaces.Box):
+            actions = np.clip(actions, self.action_space.low, self.action_space.high)
+        if not vectorized_env:
+            actions = actions.squeeze(axis=0)
+        out_state = None if self.actor_encoder is None else tuple(s.cpu().numpy() for s in new_state)
+        return actions, out_state
+
+
+def sample_with_noise(distribution: Distribution, noise: th.Tensor) -> th.Tensor:
+    """Draw actions from ``distribution`` with externally supplied noise (common random numbers).
+
+    Diagonal Gaussian: ``mean + std * noise`` with standard-normal noise of the action shape. Categorical:
+    Gumbel-max, ``argmax(logits - log(-log u))`` with uniform noise u in (0, 1) of shape (batch, n).
+    """
+    if isinstance(distribution, DiagGaussianDistribution):
+        normal = distribution.distribution
+        return normal.loc + normal.scale * noise
+    if isinstance(distribution, CategoricalDistribution):
+        logits = distribution.distribution.logits
+        gumbel = -th.log(-th.log(noise.clamp(1e-12, 1.0 - 1e-7)))
+        return th.argmax(logits + gumbel, dim=-1)
+    raise ValueError(f"common-random-number sampling is not supported for {type(distribution).__name__}")
+
+
+class MultiInputRecurrentEnsemblePolicy(RecurrentEnsemblePolicy):
+    """:class:`RecurrentEnsemblePolicy` for Dict observations (``CombinedExtractor`` by default)."""
+
+    def __init__(
+        self, observation_space: spaces.Dict, action_space: spaces.Space, lr_schedule: Schedule, **kwargs: Any
+    ):
+        kwargs.setdefault("features_extractor_class", CombinedExtractor)
+        super().__init__(observation_space, action_space, lr_schedule, **kwargs)

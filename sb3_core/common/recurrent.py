@@ -1,0 +1,120 @@
+"""Recurrent history encoders processed in fixed-length chunks (truncated backpropagation through time).
+
+sb3-contrib's ``RecurrentPPO`` re-pads whole episode sequences and steps them one time step at a time in
+Python whenever an episode starts inside a sequence. Here the rollout is cut into chunks of ``chunk_len`` steps
+(the paper's 8-step truncated history); each chunk starts from the hidden state stored during the rollout, and
+resets at episode starts are applied inside the chunk. A batch of chunks is processed with one RNN call when no
+episode starts inside any chunk, and with ``chunk_len`` batched single-step calls otherwise, so the Python loop
+is at most ``chunk_len`` long whatever the rollout length.
+"""
+
+from __future__ import annotations
+
+import torch as th
+from torch import nn
+
+RNN_TYPES = ("lstm", "gru")
+
+RNNState = tuple[th.Tensor, ...]
+
+
+def reset_state(state: RNNState, episode_starts: th.Tensor) -> RNNState:
+    """Zero the hidden state of the batch rows where an episode starts.
+
+    :param state: tensors of shape (n_layers, batch, hidden)
+    :param episode_starts: (batch,) float tensor, 1.0 where the episode starts at this step
+    """
+    keep = (1.0 - episode_starts).view(1, -1, 1)
+    return tuple(keep * s for s in state)
+
+
+class RecurrentEncoder(nn.Module):
+    """A stacked LSTM or GRU over a history of features.
+
+    :param input_dim: dimension of the input features
+    :param hidden_size: hidden units per layer
+    :param n_layers: number of stacked layers
+    :param rnn_type: ``"lstm"`` or ``"gru"``
+    """
+
+    def __init__(self, input_dim: int, hidden_size: int, n_layers: int = 1, rnn_type: str = "lstm") -> None:
+        super().__init__()
+        if rnn_type not in RNN_TYPES:
+            raise ValueError(f"rnn_type must be one of {RNN_TYPES}, got {rnn_type!r}")
+        if hidden_size < 1:
+            raise ValueError(f"rnn_hidden_size must be >= 1, got {hidden_size}")
+        if n_layers < 1:
+            raise ValueError(f"n_rnn_layers must be >= 1, got {n_layers}")
+        self.rnn_type = rnn_type
+        self.hidden_size = hidden_size
+        self.n_layers = n_layers
+        rnn_cls = nn.LSTM if rnn_type == "lstm" else nn.GRU
+        self.rnn = rnn_cls(input_dim, hidden_size, num_layers=n_layers, batch_first=True)
+
+    @property
+    def n_state_tensors(self) -> int:
+        """2 for an LSTM (hidden and cell state), 1 for a GRU."""
+        return 2 if self.rnn_type == "lstm" else 1
+
+    def initial_state(self, batch_size: int, device: th.device | str = "cpu") -> RNNState:
+        shape = (self.n_layers, batch_size, self.hidden_size)
+        return tuple(th.zeros(shape, device=device) for _ in range(self.n_state_tensors))
+
+    def _call(self, x: th.Tensor, state: RNNState) -> tuple[th.Tensor, RNNState]:
+        if self.rnn_type == "lstm":
+            out, (h, c) = self.rnn(x, (state[0].contiguous(), state[1].contiguous()))
+            return out, (h, c)
+        out, h = self.rnn(x, state[0].contiguous())
+        return out, (h,)
+
+    def step(self, features: th.Tensor, state: RNNState, episode_starts: th.Tensor) -> tuple[th.Tensor, RNNState]:
+        """One time step for a batch of environments.
+
+        Uses the fused cell functions on the RNN's own weights: for a single step they cost about a third of a
+        full ``nn.LSTM`` call, which matters in rollouts and gate episodes (one call per environment step).
+
+        :param features: (batch, input_dim)
+        :param state: previous state, tensors (n_layers, batch, hidden)
+        :param episode_starts: (batch,) 1.0 where a new episode starts (the state is reset first)
+        :return: output (batch, hidden) and the new state
+        """
+        state = reset_state(state, episode_starts)
+        x = features
+        hs, cs = [], []
+        for layer in range(self.n_layers):
+            weights = (
+                getattr(self.rnn, f"weight_ih_l{layer}"),
+                getattr(self.rnn, f"weight_hh_l{layer}"),
+                getattr(self.rnn, f"bias_ih_l{layer}"),
+                getattr(self.rnn, f"bias_hh_l{layer}"),
+            )
+            if self.rnn_type == "lstm":
+                h, c = th.lstm_cell(x, (state[0][layer], state[1][layer]), *weights)
+                cs.append(c)
+            else:
+                h = th.gru_cell(x, state[0][layer], *weights)
+            hs.append(h)
+            x = h
+        new_state = (th.stack(hs), th.stack(cs)) if self.rnn_type == "lstm" else (th.stack(hs),)
+        return x, new_state
+
+    def forward_chunks(self, features: th.Tensor, state: RNNState, episode_starts: th.Tensor) -> th.Tensor:
+        """Process a batch of chunks.
+
+        :param features: (n_chunks * chunk_len, input_dim), chunk-major
+        :param state: state before the first step of each chunk, tensors (n_layers, n_chunks, hidden)
+        :param episode_starts: (n_chunks, chunk_len)
+        :return: outputs (n_chunks * chunk_len, hidden), chunk-major
+        """
+        n_chunks, chunk_len = episode_starts.shape
+        x = features.reshape(n_chunks, chunk_len, -1)
+        state = reset_state(state, episode_starts[:, 0])
+        if chunk_len == 1 or not bool(episode_starts[:, 1:].any()):
+            out, _ = self._call(x, state)
+            return out.reshape(n_chunks * chunk_len, self.hidden_size)
+        outputs = []
+        no_reset = th.zeros_like(episode_starts[:, 0])
+        for t in range(chunk_len):
+            out, state = self.step(x[:, t], state, episode_starts[:, t] if t > 0 else no_reset)
+            outputs.append(out)
+        return th.stack(outputs, dim=1).reshape(n_chunks * chunk_len, self.hidden_size)

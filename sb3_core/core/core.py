@@ -1,0 +1,640 @@
+"""CORE: Conservative Online Reliability Enforcement (Algorithm 1 of the paper)."""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Iterator
+from typing import Any, ClassVar, TypeVar
+
+import gymnasium as gym
+import numpy as np
+import torch as th
+from stable_baselines3.common.callbacks import BaseCallback, CallbackList
+from stable_baselines3.common.type_aliases import GymEnv, MaybeCallback, Schedule
+from stable_baselines3.common.utils import FloatSchedule
+from stable_baselines3.common.vec_env import VecEnv
+
+from sb3_core.common import gate as gate_math
+from sb3_core.common.base import NonFiniteError, RiskAwareOnPolicyAlgorithm, _require
+from sb3_core.common.matched import MatchedEnvPool, MatchedEpisodes, run_matched_episodes
+from sb3_core.common.policies import RecurrentEnsemblePolicy
+from sb3_core.common.records import GateRecord
+
+SelfCORE = TypeVar("SelfCORE", bound="CORE")
+
+MONITOR_MODES = ("keep", "blend")
+SEED_REFRESH = ("always", "promote")
+
+
+class CORE(RiskAwareOnPolicyAlgorithm):
+    """Uncertainty-gated, risk-aware, trust-region policy optimisation (Algorithm 1).
+
+    Each iteration: collect a rollout with the committed policy; fit the bootstrap ensemble critic (Eq. 2);
+    build the candidate by maximising the clipped surrogate of the CVaR objective (Eq. 1) minus beta times the
+    ensemble uncertainty, then backtrack toward the incumbent until the measured mean
+    KL(pi_candidate || pi_incumbent) on the batch is <= epsilon (Eq. 3); evaluate candidate and incumbent on one
+    matched seed set and promote, monitor or roll back (Eqs. 6-9). Only promote commits the candidate.
+
+    The parameters of :class:`~sb3_core.common.base.RiskAwareOnPolicyAlgorithm` apply, plus:
+
+    :param clip_range: PPO clipping of the probability ratio in the surrogate (float or schedule)
+    :param target_kl: epsilon, the trust-region radius of Eq. 3 on the mean KL(pi_theta* || pi_theta_k)
+    :param max_backtracks: halvings of the step toward theta_k before the candidate falls back to theta_k
+    :param gate: False is the no-gate ablation (every candidate is committed)
+    :param gate_profile: ``"default"``, ``"paper"`` or a :class:`~sb3_core.common.gate.GateProfile`
+    :param gate_kwargs: overrides of the profile's fields (e.g. ``dict(q=0.9, n_seeds=8)``), YAML-friendly
+    :param gate_env: environment of the matched evaluation: an env id or a factory; None uses the training
+        environment's id (its registered spec)
+    :param gate_env_kwargs: keyword arguments of ``gym.make`` when ``gate_env`` is an id
+    :param gate_horizon: cap on the length of gate episodes (None: full episodes)
+    :param gate_every: judge the candidate every K iterations; in between, updates accumulate on a working copy
+        and the last committed policy stays the incumbent
+    :param gate_deterministic: deterministic gate actions; otherwise common random numbers per seed
+    :param gate_seed_refresh: ``"always"`` draws a new matched set every decision; ``"promote"`` keeps it while
+        the incumbent stays, so the incumbent's side of the pairs is reused from a cache
+    :param gate_counts_budget: gate environment steps count against ``total_timesteps`` (budget parity)
+    :param score_scale: divide paired return deltas by this, or ``"auto"``: by the standard deviation of recent
+        training episode returns, so thresholds and the uncertainty penalty are on a task-free scale
+    :param monitor_mode: ``"keep"`` keeps theta_k on monitor (Algorithm 1); ``"blend"`` moves
+        ``blend_coef`` of the way to theta* (the paper's implementation paragraph)
+    :param blend_coef: interpolation weight of the blend monitor mode, in (0, 1)
+    :param pivot_factor: on rollback, learning rate and epsilon are multiplied by this factor, in (0, 1]
+    :param pivot_min_scale: lower bound of the pivot scale, in (0, 1]
+    :param pivot_relax: on promote, the pivot scale is multiplied by this (>= 1) and capped at 1
+    """
+
+    alias_policy_kwargs: ClassVar[dict[str, dict[str, Any]]] = RiskAwareOnPolicyAlgorithm.alias_policy_kwargs
+
+    def __init__(
+        self,
+        policy: str | type[RecurrentEnsemblePolicy],
+        env: GymEnv | str,
+        learning_rate: float | Schedule = 3e-4,
+        n_steps: int = 256,
+        batch_size: int = 256,
+        n_epochs: int = 10,
+        gamma: float = 0.99,
+        gae_lambda: float = 0.95,
+        clip_range: float | Schedule = 0.2,
+        ent_coef: float = 0.0,
+        vf_coef: float = 0.5,
+        max_grad_norm: float = 0.5,
+        target_kl: float = 0.02,
+        max_backtracks: int = 10,
+        chunk_len: int = 8,
+        cvar_alpha: float = 0.4,
+        cvar_lambda: float = 0.95,
+        uncertainty_coef: float = 0.05,
+        robust: bool = True,
+        ensemble_coef: float = 1.0,
+        bootstrap: str = "poisson",
+        uncertainty_clip: float = 5.0,
+        normalize_advantage: bool = True,
+        gate: bool = True,
+        gate_profile: str | gate_math.GateProfile = "default",
+        gate_kwargs: dict[str, Any] | None = None,
+        gate_env: str | Callable[[], gym.Env] | None = None,
+        gate_env_kwargs: dict[str, Any] | None = None,
+        gate_horizon: int | None = None,
+        gate_every: int = 1,
+        gate_deterministic: bool = True,
+        gate_seed_refresh: str = "always",
+        gate_counts_budget: bool = True,
+        score_scale: float | str = "auto",
+        monitor_mode: str = "keep",
+        blend_coef: float = 0.5,
+        pivot_factor: float = 0.5,
+        pivot_min_scale: float = 0.125,
+        pivot_relax: float = 2.0,
+        stats_window_size: int = 100,
+        tensorboard_log: str | None = None,
+        policy_kwargs: dict[str, Any] | None = None,
+        verbose: int = 0,
+        seed: int | None = None,
+        device: th.device | str = "auto",
+        _init_setup_model: bool = True,
+    ) -> None:
+        # Validation before any environment is built or stepped
+        if isinstance(clip_range, (int, float)):
+            _require(clip_range > 0, f"clip_range must be > 0, got {clip_range}")
+        _require(target_kl > 0, f"target_kl (epsilon) must be > 0, got {target_kl}")
+        _require(max_backtracks >= 0, f"max_backtracks must be >= 0, got {max_backtracks}")
+        self.gate_profile = gate_math.get_gate_profile(gate_profile, **(gate_kwargs or {}))
+        _require(gate_horizon is None or gate_horizon >= 1, f"gate_horizon must be >= 1 or None, got {gate_horizon}")
+        _require(gate_every >= 1, f"gate_every must be >= 1, got {gate_every}")
+        _require(
+            gate_seed_refresh in SEED_REFRESH,
+            f"gate_seed_refresh must be one of {SEED_REFRESH}, got {gate_seed_refresh!r}",
+        )
+        _require(monitor_mode in MONITOR_MODES, f"monitor_mode must be one of {MONITOR_MODES}, got {monitor_mode!r}")
+        _require(0.0 < blend_coef < 1.0, f"blend_coef must be in (0, 1), got {blend_coef}")
+        _require(0.0 < pivot_factor <= 1.0, f"pivot_factor must be in (0, 1], got {pivot_factor}")
+        _require(0.0 < pivot_min_scale <= 1.0, f"pivot_min_scale must be in (0, 1], got {pivot_min_scale}")
+        _require(pivot_relax >= 1.0, f"pivot_relax must be >= 1, got {pivot_relax}")
+        _require(
+            score_scale == "auto" or (isinstance(score_scale, (int, float)) and score_scale > 0),
+            f"score_scale must be 'auto' or a number > 0, got {score_scale!r}",
+        )
+        self.gate_kwargs = dict(gate_kwargs or {})
+        self.clip_range = clip_range
+        self.target_kl = target_kl
+        self.max_backtracks = max_backtracks
+        self.gate = gate
+        self.gate_env = gate_env
+        self.gate_env_kwargs = dict(gate_env_kwargs or {})
+        self.gate_horizon = gate_horizon
+        self.gate_every = gate_every
+        self.gate_deterministic = gate_deterministic
+        self.gate_seed_refresh = gate_seed_refresh
+        self.gate_counts_budget = gate_counts_budget
+        self.score_scale = score_scale
+        self.monitor_mode = monitor_mode
+        self.blend_coef = blend_coef
+        self.pivot_factor = pivot_factor
+        self.pivot_min_scale = pivot_min_scale
+        self.pivot_relax = pivot_relax
+        # The training env id, kept so the gate can rebuild matched envs (also after load)
+        self._train_env_id = env if isinstance(env, str) else None
+        super().__init__(
+            policy,
+            env,
+            learning_rate=learning_rate,
+            n_steps=n_steps,
+            batch_size=batch_size,
+            n_epochs=n_epochs,
+            gamma=gamma,
+            gae_lambda=gae_lambda,
+            ent_coef=ent_coef,
+            vf_coef=vf_coef,
+            max_grad_norm=max_grad_norm,
+            chunk_len=chunk_len,
+            cvar_alpha=cvar_alpha,
+            cvar_lambda=cvar_lambda,
+            uncertainty_coef=uncertainty_coef,
+            robust=robust,
+            ensemble_coef=ensemble_coef,
+            bootstrap=bootstrap,
+            uncertainty_clip=uncertainty_clip,
+            normalize_advantage=normalize_advantage,
+            stats_window_size=stats_window_size,
+            tensorboard_log=tensorboard_log,
+            policy_kwargs=policy_kwargs,
+            verbose=verbose,
+            seed=seed,
+            device=device,
+            _init_setup_model=False,
+        )
+        if _init_setup_model:
+            self._setup_model()
+
+    # ------------------------------------------------------------------ setup and persistence
+    def _setup_model(self) -> None:
+        super()._setup_model()
+        self.clip_range = FloatSchedule(self.clip_range)
+        # Gate state is saved with the model; SB3's load() restores it before calling _setup_model
+        if getattr(self, "gate_window", None) is None:
+            self.gate_window = gate_math.GateWindow.from_profile(self.gate_profile)
+            self.pivot_scale = 1.0
+            self.gate_counts = {"promote": 0, "monitor": 0, "rollback": 0}
+            self.nonfinite_events = 0
+            self.gate_iteration = 0
+            self.total_gate_env_steps = 0
+            seed = 0 if self.seed is None else int(self.seed)
+            self.gate_rng = np.random.default_rng(np.random.SeedSequence([seed, 7]))
+            self._gate_seeds: list[int] | None = None
+            self._incumbent_cache: MatchedEpisodes | None = None
+            # theta_k of the last decision (None until the first update): with gate_every > 1 it differs from
+            # the working actor between decisions
+            self._committed_actor: dict[str, Any] | None = None
+        # Runtime only, never saved
+        self._gate_pool: MatchedEnvPool | None = None
+        self._callback_root: BaseCallback | None = None
+        self._stop_requested = False
+
+    def _excluded_save_params(self) -> list[str]:
+        return [*super()._excluded_save_params(), "_gate_pool", "_callback_root"]
+
+    def _init_callback(self, callback: MaybeCallback, progress_bar: bool = False) -> BaseCallback:
+        root = super()._init_callback(callback, progress_bar)
+        self._callback_root = root
+        self._stop_requested = False
+        return root
+
+    def collect_rollouts(self, env: VecEnv, callback: BaseCallback, rollout_buffer: Any, n_rollout_steps: int) -> bool:
+        if self._stop_requested:
+            return False
+        return super().collect_rollouts(env, callback, rollout_buffer, n_rollout_steps)
+
+    # ------------------------------------------------------------------ the iteration
+    def train(self) -> None:
+        """Steps 2-5 of Algorithm 1 on the rollout just collected (step 1)."""
+        self.policy.set_training_mode(True)
+        self._update_learning_rates(self.pivot_scale)
+        epsilon = self.target_kl * self.pivot_scale
+        clip_range = self.clip_range(self._current_progress_remaining)  # type: ignore[operator]
+        if self._committed_actor is None:
+            self._committed_actor = self.actor_state()
+
+        theta_k = self.actor_state()
+        phi_k = self.critic_state()
+        nonfinite = False
+        kl, backtracks, u_rollout = 0.0, 0, float("nan")
+        logs: dict[str, float] = {}
+        try:
+            # Eq. 1: CVaR-weighted advantages over the rollout's trajectory segments
+            logs.update(self._compute_risk_advantages())
+            # Eq. 2: the ensemble critic keeps learning whatever the gate decides
+            logs.update(self._fit_critic())
+            u_rollout = self._score_uncertainty()
+            # Eq. 3: candidate = argmax surrogate - beta U, then backtrack into KL(pi* || pi_k) <= epsilon
+            reference = self._distribution_params()
+            logs.update(self._candidate_update(clip_range, epsilon))
+            kl, backtracks = self._enforce_trust_region(theta_k, reference, epsilon)
+        except NonFiniteError as error:
+            # Nothing non-finite is ever committed: actor and critic go back to their state before this update
+            nonfinite = True
+            self.nonfinite_events += 1
+            self.load_actor_state(theta_k)
+            self.load_critic_state(phi_k)
+            if self.verbose >= 1:
+                print(f"CORE: {error}; the update is rolled back")
+        logs["train/kl_to_incumbent"] = kl
+        logs["train/trust_region_backtracks"] = float(backtracks)
+        logs["train/trust_region_epsilon"] = epsilon
+        logs["gate/u_rollout"] = u_rollout
+        logs["gate/nonfinite_events"] = float(self.nonfinite_events)
+        for key, value in logs.items():
+            self.logger.record(key, value)
+        self._n_updates += self.n_epochs
+        self.logger.record("train/n_updates", self._n_updates, exclude="tensorboard")
+        self.logger.record("train/clip_range", clip_range)
+
+        # Eqs. 6-9: the gate, every gate_every iterations (always right away after a non-finite update)
+        self.gate_iteration += 1
+        if nonfinite:
+            self._decide_without_gate("rollback", "nonfinite", u_rollout, kl, epsilon, backtracks)
+        elif not self.gate:
+            self._decide_without_gate("promote", "no_gate", u_rollout, kl, epsilon, backtracks)
+        elif self.gate_iteration % self.gate_every == 0:
+            self._gate_decision(u_rollout, kl, epsilon, backtracks)
+
+    def _candidate_update(self, clip_range: float, epsilon: float) -> dict[str, float]:
+        """Clipped surrogate of the risk-aware objective minus beta times the uncertainty (Eq. 3)."""
+        policy = self.policy
+        beta = self.uncertainty_coef if self.robust else 0.0
+        pg_losses, penalties, entropies, clip_fractions, approx_kls = [], [], [], [], []
+        stop = False
+        for _ in range(self.n_epochs):
+            for batch in self.rollout_buffer.get_chunks(self.chunk_len, self.batch_size):
+                dist = policy.actor_distribution_chunks(batch.observations, batch.rnn_states.pi, batch.episode_starts)
+                actions = batch.actions.long().flatten() if self._discrete else batch.actions
+                log_prob = dist.log_prob(actions)
+                advantages = batch.advantages
+                if self.normalize_advantage and len(advantages) > 1:
+                    advantages = (advantages - advantages.mean()) / (advantages.std() + 1e-8)
+                log_ratio = log_prob - batch.old_log_prob
+                ratio = th.exp(log_ratio)
+                surrogate = th.min(advantages * ratio, advantages * th.clamp(ratio, 1 - clip_range, 1 + clip_range))
+                policy_loss = -surrogate.mean()
+                # U(theta) = E_{a ~ pi_theta}[Var_m Q(h, a)], estimated with the likelihood ratio on rollout actions
+                uncertainty_penalty = (ratio * batch.uncertainty).mean()
+                entropy = dist.entropy()
+                entropy_loss = -entropy.mean() if entropy is not None else log_prob.mean()
+                loss = policy_loss + beta * uncertainty_penalty + self.ent_coef * entropy_loss
+                self._check_finite(loss, "actor loss")
+                with th.no_grad():
+                    approx_kl = float(th.mean((ratio - 1) - log_ratio).item())
+                if approx_kl > 1.5 * epsilon:
+                    # Further steps would only be undone by the backtracking below
+                    stop = True
+                    break
+                policy.optimizer.zero_grad()
+                loss.backward()
+                th.nn.utils.clip_grad_norm_(policy.actor_parameters(), self.max_grad_norm)
+                policy.optimizer.step()
+                pg_losses.append(policy_loss.item())
+                penalties.append(uncertainty_penalty.item())
+                entropies.append(-entropy_loss.item())
+                clip_fractions.append(float(th.mean((th.abs(ratio - 1) > clip_range).float()).item()))
+                approx_kls.append(approx_kl)
+            if stop:
+                break
+        for p in policy.actor_parameters():
+            self._check_finite(p, "actor parameter")
+        logs = {
+            "train/policy_gradient_loss": float(np.mean(pg_losses)) if pg_losses else 0.0,
+            "train/uncertainty_penalty": float(np.mean(penalties)) if penalties else 0.0,
+            "train/entropy_loss": -float(np.mean(entropies)) if entropies else 0.0,
+            "train/clip_fraction": float(np.mean(clip_fractions)) if clip_fractions else 0.0,
+            "train/approx_kl": float(np.mean(approx_kls)) if approx_kls else 0.0,
+        }
+        if hasattr(policy, "log_std"):
+            logs["train/std"] = float(th.exp(policy.log_std).mean().item())
+        return logs
+
+    @property
+    def _discrete(self) -> bool:
+        return isinstance(self.action_space, gym.spaces.Discrete)
+
+    def _enforce_trust_region(
+        self, theta_k: dict[str, Any], reference: list[th.Tensor], epsilon: float
+    ) -> tuple[float, int]:
+        """Backtrack theta = theta_k + s (theta* - theta_k), s = 1, 1/2, 1/4, ..., until the measured mean
+        KL(pi_theta || pi_theta_k) on the whole batch is <= epsilon; s = 0 (theta_k itself) as the last resort."""
+        params = self.policy.actor_parameters()
+        candidate = [p.detach().clone() for p in params]
+        kl = self._rollout_kl(reference)
+        step = 1.0
+        backtracks = 0
+        while kl > epsilon and backtracks < self.max_backtracks:
+            backtracks += 1
+            step *= 0.5
+            self._interpolate(theta_k["params"], candidate, step)
+            kl = self._rollout_kl(reference)
+        if kl > epsilon:
+            self._interpolate(theta_k["params"], candidate, 0.0)
+            kl = self._rollout_kl(reference)
+            backtracks += 1
+        return kl, backtracks
+
+    def _interpolate(self, start: list[th.Tensor], end: list[th.Tensor], step: float) -> None:
+        with th.no_grad():
+            for p, a, b in zip(self.policy.actor_parameters(), start, end, strict=True):
+                p.copy_(a + step * (b - a))
+
+    # ------------------------------------------------------------------ the gate
+    def _gate_factory(self) -> Callable[[], gym.Env]:
+        spec: Any = self.gate_env
+        if callable(spec) and not isinstance(spec, str):
+            return spec
+        if spec is None:
+            spec = self._train_env_id
+        if spec is None and self.env is not None:
+            specs = self.env.get_attr("spec")
+            spec = specs[0] if specs and specs[0] is not None else None
+        if spec is None:
+            raise ValueError(
+                "CORE's gate needs environments it can reset with matched seeds: pass gate_env (an env id or a "
+                "factory) when the training env was not made from a registered id"
+            )
+        kwargs = self.gate_env_kwargs
+        return lambda: gym.make(spec, **kwargs)
+
+    def _obs_normalizer(self) -> Callable[[Any], Any] | None:
+        vec_norm = self.get_vec_normalize_env()
+        if vec_norm is None or not vec_norm.norm_obs:
+            return None
+        return vec_norm.normalize_obs
+
+    def _draw_seeds(self) -> list[int]:
+        refresh = self.gate_seed_refresh == "always" or self._gate_seeds is None
+        if refresh:
+            self._gate_seeds = [int(s) for s in self.gate_rng.integers(0, 2**31 - 1, size=self.gate_profile.n_seeds)]
+            self._incumbent_cache = None
+        assert self._gate_seeds is not None
+        return self._gate_seeds
+
+    def _matched(self, seeds: list[int]) -> MatchedEpisodes:
+        if self._gate_pool is None:
+            self._gate_pool = MatchedEnvPool(self._gate_factory())
+        envs = self._gate_pool.get(len(seeds))
+        noise_seed = int(self.gate_rng.integers(0, 2**31 - 1)) if not self.gate_deterministic else 0
+        episodes = run_matched_episodes(
+            self.policy,
+            envs,
+            seeds,
+            deterministic=self.gate_deterministic,
+            horizon=self.gate_horizon,
+            noise_seed=noise_seed,
+            obs_normalizer=self._obs_normalizer(),
+            uncertainty_clip=self.uncertainty_clip,
+        )
+        return episodes
+
+    def _score_scale_value(self) -> float:
+        if self.score_scale != "auto":
+            return float(self.score_scale)
+        returns = [info["r"] for info in (self.ep_info_buffer or [])]
+        scale = float(np.std(returns)) if len(returns) >= 2 else 0.0
+        return scale if scale > 1e-8 else 1.0
+
+    def _gate_decision(self, u_rollout: float, kl: float, epsilon: float, backtracks: int) -> None:
+        """Evaluate incumbent and candidate on one matched seed set and act on Eqs. 6-9."""
+        assert self._committed_actor is not None
+        seeds = self._draw_seeds()
+        if self.gate_deterministic is False:
+            # Common random numbers need the same noise seed for both sides: no cache across draws
+            self._incumbent_cache = None
+        candidate_state = self.actor_state()
+        gate_steps = 0
+        # The incumbent's side (its ensemble uncertainty is measured under the same critic snapshot phi_k)
+        incumbent = self._incumbent_cache
+        if incumbent is None or self.gate_seed_refresh == "always":
+            self.load_actor_state(self._committed_actor)
+            incumbent = self._matched(seeds)
+            gate_steps += incumbent.env_steps
+            self.load_actor_state(candidate_state)
+        candidate = self._matched(seeds)
+        gate_steps += candidate.env_steps
+
+        scale = self._score_scale_value()
+        scores = gate_math.evaluate_gate(
+            candidate.returns / scale,
+            incumbent.returns / scale,
+            float(np.mean(candidate.uncertainty)) if np.isfinite(candidate.uncertainty).all() else 0.0,
+            float(np.mean(incumbent.uncertainty)) if np.isfinite(incumbent.uncertainty).all() else 0.0,
+            self.gate_window,
+            self.gate_profile,
+        )
+        self.gate_window.push(scores.observed_score)
+        decision = scores.decision.value
+
+        # Algorithm 1's invariants: only promote commits theta*; monitor / rollback keep theta_k
+        if decision == "promote":
+            self._committed_actor = candidate_state
+            self._incumbent_cache = candidate if self.gate_seed_refresh == "promote" else None
+            if self.gate_seed_refresh == "promote":
+                self._gate_seeds = None  # a new incumbent: a fresh matched set next time
+                self._incumbent_cache = None
+            self.pivot_scale = min(1.0, self.pivot_scale * self.pivot_relax)
+        elif decision == "monitor" and self.monitor_mode == "blend":
+            self.load_actor_state(self._committed_actor)
+            self._interpolate(self._committed_actor["params"], candidate_state["params"], self.blend_coef)
+            self._committed_actor = self.actor_state()
+            self._incumbent_cache = None
+        else:
+            self.load_actor_state(self._committed_actor)
+            self._incumbent_cache = incumbent if self.gate_seed_refresh == "promote" else None
+            if decision == "rollback":
+                self.pivot_scale = max(self.pivot_min_scale, self.pivot_scale * self.pivot_factor)
+
+        self._account_gate_steps(gate_steps)
+        self.gate_counts[decision] += 1
+        record = self._make_record(
+            decision,
+            "gate",
+            scores.as_dict(),
+            candidate,
+            incumbent,
+            scale,
+            u_rollout,
+            kl,
+            epsilon,
+            backtracks,
+            gate_steps,
+            seeds,
+        )
+        self._emit(record)
+
+    def _decide_without_gate(
+        self, decision: str, reason: str, u_rollout: float, kl: float, epsilon: float, backtracks: int
+    ) -> None:
+        if decision == "promote":
+            self._committed_actor = self.actor_state()
+        else:
+            assert self._committed_actor is not None
+            self.load_actor_state(self._committed_actor)
+            self.pivot_scale = max(self.pivot_min_scale, self.pivot_scale * self.pivot_factor)
+        self.gate_counts[decision] += 1
+        nan = float("nan")
+        scores = dict(
+            base_score=nan,
+            total_penalty=nan,
+            observed_score=nan,
+            one_sided_score=nan,
+            standard_error=nan,
+            tau_yellow=nan,
+            tau_green=nan,
+            n_pairs=0,
+        )
+        record = self._make_record(decision, reason, scores, None, None, nan, u_rollout, kl, epsilon, backtracks, 0, [])
+        self._emit(record)
+
+    def _account_gate_steps(self, steps: int) -> None:
+        self.total_gate_env_steps += steps
+        if self.gate_counts_budget:
+            self.num_timesteps += steps
+
+    def _make_record(
+        self,
+        decision: str,
+        reason: str,
+        scores: dict[str, Any],
+        candidate: MatchedEpisodes | None,
+        incumbent: MatchedEpisodes | None,
+        scale: float,
+        u_rollout: float,
+        kl: float,
+        epsilon: float,
+        backtracks: int,
+        gate_steps: int,
+        seeds: list[int],
+    ) -> GateRecord:
+        nan = float("nan")
+        train_steps = self.num_timesteps - (self.total_gate_env_steps if self.gate_counts_budget else 0)
+        return GateRecord(
+            iteration=self.gate_iteration,
+            timesteps=int(self.num_timesteps),
+            decision=decision,
+            reason=reason,
+            base_score=float(scores["base_score"]),
+            total_penalty=float(scores["total_penalty"]),
+            observed_score=float(scores["observed_score"]),
+            one_sided_score=float(scores["one_sided_score"]),
+            standard_error=float(scores["standard_error"]),
+            tau_yellow=float(scores["tau_yellow"]),
+            tau_green=float(scores["tau_green"]),
+            n_pairs=int(scores["n_pairs"]),
+            u_candidate=float(np.mean(candidate.uncertainty)) if candidate is not None else nan,
+            u_incumbent=float(np.mean(incumbent.uncertainty)) if incumbent is not None else nan,
+            u_rollout=u_rollout,
+            candidate_mean_return=float(np.mean(candidate.returns)) if candidate is not None else nan,
+            incumbent_mean_return=float(np.mean(incumbent.returns)) if incumbent is not None else nan,
+            score_scale=scale,
+            kl=kl,
+            kl_bound=epsilon,
+            backtracks=backtracks,
+            pivot_scale=self.pivot_scale,
+            gate_env_steps=gate_steps,
+            total_gate_env_steps=self.total_gate_env_steps,
+            train_env_steps=int(train_steps),
+            promotions=self.gate_counts["promote"],
+            monitors=self.gate_counts["monitor"],
+            rollbacks=self.gate_counts["rollback"],
+            profile=self.gate_profile.name,
+            seeds=list(seeds),
+        )
+
+    def _emit(self, record: GateRecord) -> None:
+        """Log under ``gate/...`` and hand the record to every callback with an ``on_gate_decision`` hook."""
+        total = max(1, sum(self.gate_counts.values()))
+        for key in (
+            "base_score",
+            "total_penalty",
+            "observed_score",
+            "one_sided_score",
+            "standard_error",
+            "tau_yellow",
+            "tau_green",
+            "u_candidate",
+            "u_incumbent",
+            "score_scale",
+            "pivot_scale",
+        ):
+            self.logger.record(f"gate/{key}", getattr(record, key))
+        self.logger.record("gate/decision", {"promote": 1, "monitor": 0, "rollback": -1}[record.decision])
+        self.logger.record("gate/promotions", record.promotions)
+        self.logger.record("gate/monitors", record.monitors)
+        self.logger.record("gate/rollbacks", record.rollbacks)
+        self.logger.record("gate/promotion_rate", self.gate_counts["promote"] / total)
+        self.logger.record("gate/rollback_rate", self.gate_counts["rollback"] / total)
+        self.logger.record("gate/env_steps", record.gate_env_steps)
+        self.logger.record("gate/total_env_steps", record.total_gate_env_steps)
+        self.logger.record("gate/train_env_steps", record.train_env_steps)
+        for hook in _gate_hooks(self._callback_root):
+            if hook.on_gate_decision(record) is False:
+                self._stop_requested = True
+
+    # ------------------------------------------------------------------ public helpers
+    @property
+    def promotion_rate(self) -> float:
+        total = sum(self.gate_counts.values())
+        return self.gate_counts["promote"] / total if total else float("nan")
+
+    def learn(
+        self: SelfCORE,
+        total_timesteps: int,
+        callback: MaybeCallback = None,
+        log_interval: int = 1,
+        tb_log_name: str = "CORE",
+        reset_num_timesteps: bool = True,
+        progress_bar: bool = False,
+    ) -> SelfCORE:
+        try:
+            return super().learn(
+                total_timesteps=total_timesteps,
+                callback=callback,
+                log_interval=log_interval,
+                tb_log_name=tb_log_name,
+                reset_num_timesteps=reset_num_timesteps,
+                progress_bar=progress_bar,
+            )
+        finally:
+            if self._committed_actor is not None and self.gate_every > 1:
+                # Training ends on the committed policy, never on an unjudged working copy
+                self.load_actor_state(self._committed_actor)
+
+    def close_gate_envs(self) -> None:
+        if self._gate_pool is not None:
+            self._gate_pool.close()
+            self._gate_pool = None
+
+
+def _gate_hooks(callback: BaseCallback | None) -> Iterator[Any]:
+    """Callbacks in the tree that implement ``on_gate_decision``."""
+    if callback is None:
+        return
+    if hasattr(callback, "on_gate_decision"):
+        yield callback
+    if isinstance(callback, CallbackList):
+        for child in callback.callbacks:
+            yield from _gate_hooks(child)

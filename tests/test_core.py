@@ -1,0 +1,298 @@
+"""CORE: invariants of Algorithm 1, validation, determinism, persistence and the SB3 surface."""
+
+from __future__ import annotations
+
+import copy
+import json
+
+import gymnasium as gym
+import numpy as np
+import pytest
+import torch as th
+from gymnasium import spaces
+
+from sb3_core import CORE, GateCallback, GateLogCallback, StopOnRollbacksCallback
+from sb3_core.common.callbacks import read_gate_log
+from sb3_core.common.gate import get_gate_profile
+
+PENDULUM = "Pendulum-v1"
+FAST = dict(n_steps=64, batch_size=64, n_epochs=2, seed=0, policy_kwargs=dict(rnn_hidden_size=16))
+# Short gate episodes keep each decision cheap in tests
+FAST_GATE = dict(gate_horizon=20, gate_kwargs=dict(n_seeds=2))
+
+
+class Recorder(GateCallback):
+    def __init__(self) -> None:
+        super().__init__()
+        self.records = []
+
+    def _on_gate_decision(self, record) -> bool:
+        self.records.append(record)
+        return True
+
+
+def actor_snapshot(model: CORE) -> tuple[list[th.Tensor], dict]:
+    # state_dict() holds references to the live tensors: copy them
+    return [p.detach().clone() for p in model.policy.actor_parameters()], copy.deepcopy(
+        model.policy.optimizer.state_dict()
+    )
+
+
+def assert_optimizer_states_equal(a: dict, b: dict) -> None:
+    assert a["param_groups"] == b["param_groups"]
+    assert a["state"].keys() == b["state"].keys()
+    for key in a["state"]:
+        for name, value in a["state"][key].items():
+            other = b["state"][key][name]
+            if isinstance(value, th.Tensor):
+                assert th.equal(value, other), name
+            else:
+                assert value == other
+
+
+class TinyBandit(gym.Env):
+    """One-step two-armed bandit. Arm 0: reward 1. Arm 1: +4 with probability 0.6, -2 otherwise.
+
+    Mean: arm 1 (1.6) beats arm 0 (1.0). CVaR_0.4: arm 0 (1.0) beats arm 1 (-2.0).
+    """
+
+    observation_space = spaces.Box(-1.0, 1.0, (1,), np.float32)
+    action_space = spaces.Discrete(2)
+
+    def reset(self, *, seed=None, options=None):
+        super().reset(seed=seed)
+        return np.zeros(1, np.float32), {}
+
+    def step(self, action):
+        reward = 1.0 if int(action) == 0 else (4.0 if self.np_random.random() < 0.6 else -2.0)
+        return np.zeros(1, np.float32), reward, True, False, {}
+
+
+@pytest.mark.parametrize("policy", ["MlpLstmPolicy", "MlpGruPolicy", "MlpPolicy"])
+def test_aliases_learn_and_predict(policy: str) -> None:
+    model = CORE(policy, PENDULUM, **FAST, **FAST_GATE)
+    model.learn(200)
+    env = gym.make(PENDULUM)
+    obs, _ = env.reset(seed=0)
+    action, state = model.predict(obs, state=None, episode_start=np.array([True]), deterministic=True)
+    assert action.shape == env.action_space.shape
+    if policy == "MlpPolicy":
+        assert state is None
+    else:
+        assert state is not None and state[0].shape[1] == 1
+
+
+def test_gru_alias_is_the_paper_encoder() -> None:
+    model = CORE("MlpGruPolicy", PENDULUM, n_steps=64, batch_size=64, seed=0, _init_setup_model=True)
+    encoder = model.policy.actor_encoder
+    assert encoder.rnn_type == "gru" and encoder.n_layers == 2 and encoder.hidden_size == 128
+    assert model.policy.net_arch == [256, 256]
+    assert model.chunk_len == 8
+
+
+def test_discrete_actions() -> None:
+    model = CORE("MlpLstmPolicy", "CartPole-v1", **FAST, **FAST_GATE)
+    model.learn(200)
+    action, _ = model.predict(np.zeros(4, np.float32), deterministic=True)
+    assert int(action) in (0, 1)
+
+
+@pytest.mark.parametrize(
+    "kwargs, name",
+    [
+        (dict(cvar_alpha=0.0), "cvar_alpha"),
+        (dict(cvar_alpha=1.5), "cvar_alpha"),
+        (dict(cvar_lambda=-1.0), "cvar_lambda"),
+        (dict(uncertainty_coef=-0.1), "uncertainty_coef"),
+        (dict(target_kl=0.0), "target_kl"),
+        (dict(policy_kwargs=dict(n_ensemble=1)), "n_ensemble"),
+        (dict(gate_kwargs=dict(n_seeds=0)), "n_seeds"),
+        (dict(gate_kwargs=dict(warmup=20, window=12)), "warm-up"),
+        (dict(gate_kwargs=dict(threshold_rule="anchored", z_yellow=-1.0, z_green=-2.0)), "z_green"),
+        (dict(gate_profile="nope"), "gate profile"),
+        (dict(gate_kwargs=dict(bogus=1)), "bogus"),
+        (dict(n_steps=60), "chunk_len"),
+        (dict(monitor_mode="maybe"), "monitor_mode"),
+        (dict(pivot_factor=0.0), "pivot_factor"),
+        (dict(gate_every=0), "gate_every"),
+    ],
+)
+def test_invalid_settings_raise_before_any_step(kwargs: dict, name: str) -> None:
+    class Exploding(gym.Env):
+        observation_space = spaces.Box(-1, 1, (2,), np.float32)
+        action_space = spaces.Box(-1, 1, (1,), np.float32)
+
+        def reset(self, *, seed=None, options=None):
+            raise AssertionError("the environment must not be touched")
+
+        def step(self, action):
+            raise AssertionError("the environment must not be touched")
+
+    with pytest.raises(ValueError, match=name):
+        CORE("MlpLstmPolicy", Exploding(), **{**dict(n_steps=64, batch_size=64), **kwargs})
+
+
+def test_unsupported_action_space() -> None:
+    class MultiBin(gym.Env):
+        observation_space = spaces.Box(-1, 1, (2,), np.float32)
+        action_space = spaces.MultiBinary(3)
+
+    with pytest.raises(ValueError):
+        CORE("MlpLstmPolicy", MultiBin(), n_steps=64, batch_size=64)
+
+
+def test_rollback_leaves_actor_and_optimizer_bit_identical() -> None:
+    # First promote everything (anchor far below any score) so that Adam has a state to protect
+    model = CORE(
+        "MlpLstmPolicy",
+        PENDULUM,
+        **FAST,
+        gate_horizon=20,
+        gate_kwargs=dict(n_seeds=2, threshold_rule="anchored", anchor=-1e9),
+    )
+    model.learn(64)
+    assert model.gate_counts["promote"] == 1 and model.policy.optimizer.state_dict()["state"]
+    # Then an anchor far above any improvement: tau_yellow = anchor - SE > every score -> always rollback
+    model.gate_profile = get_gate_profile(model.gate_profile, anchor=1e9)
+    params, opt = actor_snapshot(model)
+    recorder = Recorder()
+    model.learn(128, callback=recorder, reset_num_timesteps=False)
+    assert recorder.records and all(r.decision == "rollback" for r in recorder.records)
+    for before, after in zip(params, model.policy.actor_parameters(), strict=True):
+        assert th.equal(before, after)
+    assert_optimizer_states_equal(opt, model.policy.optimizer.state_dict())
+    # The pivot rule tightened and is bounded
+    assert model.pivot_scale == max(model.pivot_min_scale, 0.5 ** model.gate_counts["rollback"])
+
+
+def test_promote_commits_exactly_the_candidate(monkeypatch: pytest.MonkeyPatch) -> None:
+    model = CORE(
+        "MlpLstmPolicy",
+        PENDULUM,
+        **FAST,
+        gate_horizon=20,
+        gate_kwargs=dict(n_seeds=2, threshold_rule="anchored", anchor=-1e9),
+    )
+    candidates = []
+    original = CORE._enforce_trust_region
+
+    def spy(self, *args, **kwargs):
+        out = original(self, *args, **kwargs)
+        candidates.append([p.detach().clone() for p in self.policy.actor_parameters()])
+        return out
+
+    monkeypatch.setattr(CORE, "_enforce_trust_region", spy)
+    before = [p.detach().clone() for p in model.policy.actor_parameters()]
+    recorder = Recorder()
+    model.learn(64, callback=recorder)
+    assert [r.decision for r in recorder.records] == ["promote"]
+    after = list(model.policy.actor_parameters())
+    assert any(not th.equal(a, b) for a, b in zip(before, after, strict=True))
+    for cand, p in zip(candidates[-1], after, strict=True):
+        assert th.equal(cand, p)
+
+
+def test_trust_region_bound_holds_after_every_update() -> None:
+    # A large step size forces backtracking
+    model = CORE("MlpLstmPolicy", PENDULUM, **{**FAST, "n_epochs": 8}, learning_rate=3e-2, target_kl=0.01, gate=False)
+    recorder = Recorder()
+    model.learn(640, callback=recorder)
+    assert len(recorder.records) == 10
+    assert all(r.kl <= r.kl_bound + 1e-9 for r in recorder.records)
+    assert any(r.backtracks > 0 for r in recorder.records)
+
+
+def test_nonfinite_update_is_rolled_back() -> None:
+    model = CORE("MlpLstmPolicy", PENDULUM, **FAST, **FAST_GATE)
+    model.learn(64)
+    params, opt = actor_snapshot(model)
+    model.uncertainty_coef = float("nan")  # poisons the actor loss
+    recorder = Recorder()
+    model.learn(64, callback=recorder, reset_num_timesteps=False)
+    assert [(r.decision, r.reason) for r in recorder.records] == [("rollback", "nonfinite")]
+    assert model.nonfinite_events == 1
+    for before, after in zip(params, model.policy.actor_parameters(), strict=True):
+        assert th.equal(before, after)
+    assert all(bool(th.isfinite(p).all()) for p in model.policy.parameters())
+
+
+def test_same_seed_same_run() -> None:
+    def run():
+        recorder = Recorder()
+        model = CORE("MlpLstmPolicy", PENDULUM, **FAST, **FAST_GATE)
+        model.learn(640, callback=recorder)
+        return [(r.decision, r.observed_score) for r in recorder.records], [
+            p.detach() for p in model.policy.parameters()
+        ]
+
+    decisions_a, params_a = run()
+    decisions_b, params_b = run()
+    assert decisions_a == decisions_b
+    assert all(th.equal(a, b) for a, b in zip(params_a, params_b, strict=True))
+
+
+def test_budget_parity_counts_gate_steps() -> None:
+    recorder = Recorder()
+    model = CORE("MlpLstmPolicy", PENDULUM, **FAST, **FAST_GATE)
+    model.learn(64, callback=recorder)
+    (record,) = recorder.records
+    # 2 policies x 2 seeds x 20 steps of gate episodes, on top of 64 rollout steps
+    assert record.gate_env_steps == 80
+    assert model.num_timesteps == 64 + 80 == record.timesteps
+    assert record.train_env_steps == 64
+    off = CORE("MlpLstmPolicy", PENDULUM, **FAST, **FAST_GATE, gate_counts_budget=False)
+    off.learn(64)
+    assert off.num_timesteps == 64 and off.total_gate_env_steps == 80
+
+
+def test_gate_log_callback_writes_json_lines(tmp_path) -> None:
+    path = tmp_path / "run" / "gate.jsonl"
+    model = CORE("MlpLstmPolicy", PENDULUM, **FAST, **FAST_GATE)
+    model.learn(3 * 144, callback=GateLogCallback(path))  # 3 x (64 rollout + 80 gate steps)
+    rows = [json.loads(line) for line in path.read_text().splitlines()]
+    assert len(rows) == 3
+    for row in rows:
+        assert row["decision"] in ("promote", "monitor", "rollback")
+        assert row["observed_score"] == pytest.approx(row["base_score"] - row["total_penalty"])
+        assert row["tau_yellow"] <= row["tau_green"]
+    assert read_gate_log(path) == rows
+    # A torn last line (a killed run) is skipped
+    with open(path, "a") as fh:
+        fh.write('{"iteration": 4, "deci')
+    assert read_gate_log(path) == rows
+
+
+def test_gate_hook_can_stop_training() -> None:
+    model = CORE(
+        "MlpLstmPolicy",
+        PENDULUM,
+        **FAST,
+        gate_horizon=20,
+        gate_kwargs=dict(n_seeds=2, threshold_rule="anchored", anchor=1e9),
+    )
+    model.learn(10_000, callback=StopOnRollbacksCallback(max_consecutive=2))
+    assert sum(model.gate_counts.values()) == 2
+
+
+def test_save_load_midrun_keeps_gate_state(tmp_path) -> None:
+    model = CORE("MlpLstmPolicy", PENDULUM, **FAST, **FAST_GATE)
+    model.learn(320)
+    path = tmp_path / "core.zip"
+    model.save(path)
+    loaded = CORE.load(path, env=gym.make(PENDULUM))
+    assert loaded.gate_window.values() == model.gate_window.values()
+    assert loaded.pivot_scale == model.pivot_scale
+    assert loaded.gate_counts == model.gate_counts
+    assert loaded.gate_iteration == model.gate_iteration
+    assert loaded.total_gate_env_steps == model.total_gate_env_steps
+    assert loaded.gate_profile == model.gate_profile
+    obs = np.stack([gym.make(PENDULUM).reset(seed=s)[0] for s in range(3)])
+    starts = np.ones(3, dtype=bool)
+    a1, s1 = model.predict(obs, episode_start=starts, deterministic=True)
+    a2, s2 = loaded.predict(obs, episode_start=starts, deterministic=True)
+    np.testing.assert_array_equal(a1, a2)
+    np.testing.assert_array_equal(s1[0], s2[0])
+    # Continue training from the loaded model
+    loaded.learn(2 * 144, reset_num_timesteps=False)
+    assert loaded.gate_iteration == model.gate_iteration + 2
+    assert sum(loaded.gate_counts.values()) == sum(model.gate_counts.values()) + 2
