@@ -247,7 +247,8 @@ class CORE(RiskAwareOnPolicyAlgorithm):
             u_rollout = self._score_uncertainty()
             # Eq. 3: candidate = argmax surrogate - beta U, then backtrack into KL(pi* || pi_k) <= epsilon
             reference = self._distribution_params()
-            logs.update(self._candidate_update(clip_range, epsilon))
+            beta = self.uncertainty_coef if self.robust else 0.0
+            logs.update(self._clipped_surrogate_update(clip_range, beta, early_stop_kl=epsilon))
             kl, backtracks = self._enforce_trust_region(theta_k, reference, epsilon)
         except NonFiniteError as error:
             # Nothing non-finite is ever committed: actor and critic go back to their state before this update
@@ -276,64 +277,6 @@ class CORE(RiskAwareOnPolicyAlgorithm):
             self._decide_without_gate("promote", "no_gate", u_rollout, kl, epsilon, backtracks)
         elif self.gate_iteration % self.gate_every == 0:
             self._gate_decision(u_rollout, kl, epsilon, backtracks)
-
-    def _candidate_update(self, clip_range: float, epsilon: float) -> dict[str, float]:
-        """Clipped surrogate of the risk-aware objective minus beta times the uncertainty (Eq. 3)."""
-        policy = self.policy
-        beta = self.uncertainty_coef if self.robust else 0.0
-        pg_losses, penalties, entropies, clip_fractions, approx_kls = [], [], [], [], []
-        stop = False
-        for _ in range(self.n_epochs):
-            for batch in self.rollout_buffer.get_chunks(self.chunk_len, self.batch_size):
-                dist = policy.actor_distribution_chunks(batch.observations, batch.rnn_states.pi, batch.episode_starts)
-                actions = batch.actions.long().flatten() if self._discrete else batch.actions
-                log_prob = dist.log_prob(actions)
-                advantages = batch.advantages
-                if self.normalize_advantage and len(advantages) > 1:
-                    advantages = (advantages - advantages.mean()) / (advantages.std() + 1e-8)
-                log_ratio = log_prob - batch.old_log_prob
-                ratio = th.exp(log_ratio)
-                surrogate = th.min(advantages * ratio, advantages * th.clamp(ratio, 1 - clip_range, 1 + clip_range))
-                policy_loss = -surrogate.mean()
-                # U(theta) = E_{a ~ pi_theta}[Var_m Q(h, a)], estimated with the likelihood ratio on rollout actions
-                uncertainty_penalty = (ratio * batch.uncertainty).mean()
-                entropy = dist.entropy()
-                entropy_loss = -entropy.mean() if entropy is not None else log_prob.mean()
-                loss = policy_loss + beta * uncertainty_penalty + self.ent_coef * entropy_loss
-                self._check_finite(loss, "actor loss")
-                with th.no_grad():
-                    approx_kl = float(th.mean((ratio - 1) - log_ratio).item())
-                if approx_kl > 1.5 * epsilon:
-                    # Further steps would only be undone by the backtracking below
-                    stop = True
-                    break
-                policy.optimizer.zero_grad()
-                loss.backward()
-                th.nn.utils.clip_grad_norm_(policy.actor_parameters(), self.max_grad_norm)
-                policy.optimizer.step()
-                pg_losses.append(policy_loss.item())
-                penalties.append(uncertainty_penalty.item())
-                entropies.append(-entropy_loss.item())
-                clip_fractions.append(float(th.mean((th.abs(ratio - 1) > clip_range).float()).item()))
-                approx_kls.append(approx_kl)
-            if stop:
-                break
-        for p in policy.actor_parameters():
-            self._check_finite(p, "actor parameter")
-        logs = {
-            "train/policy_gradient_loss": float(np.mean(pg_losses)) if pg_losses else 0.0,
-            "train/uncertainty_penalty": float(np.mean(penalties)) if penalties else 0.0,
-            "train/entropy_loss": -float(np.mean(entropies)) if entropies else 0.0,
-            "train/clip_fraction": float(np.mean(clip_fractions)) if clip_fractions else 0.0,
-            "train/approx_kl": float(np.mean(approx_kls)) if approx_kls else 0.0,
-        }
-        if hasattr(policy, "log_std"):
-            logs["train/std"] = float(th.exp(policy.log_std).mean().item())
-        return logs
-
-    @property
-    def _discrete(self) -> bool:
-        return isinstance(self.action_space, gym.spaces.Discrete)
 
     def _enforce_trust_region(
         self, theta_k: dict[str, Any], reference: list[th.Tensor], epsilon: float
