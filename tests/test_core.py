@@ -14,6 +14,7 @@ from gymnasium import spaces
 from sb3_core import CORE, GateCallback, GateLogCallback, StopOnRollbacksCallback
 from sb3_core.common.callbacks import read_gate_log
 from sb3_core.common.gate import get_gate_profile
+from sb3_core.common.matched import run_matched_episodes, trajectory_uncertainty
 
 PENDULUM = "Pendulum-v1"
 FAST = dict(n_steps=64, batch_size=64, n_epochs=2, seed=0, policy_kwargs=dict(rnn_hidden_size=16))
@@ -296,3 +297,30 @@ def test_save_load_midrun_keeps_gate_state(tmp_path) -> None:
     loaded.learn(2 * 144, reset_num_timesteps=False)
     assert loaded.gate_iteration == model.gate_iteration + 2
     assert sum(loaded.gate_counts.values()) == sum(model.gate_counts.values()) + 2
+
+
+def test_recorded_trajectories_reproduce_the_online_uncertainty() -> None:
+    model = CORE("MlpLstmPolicy", PENDULUM, **FAST, **FAST_GATE)
+    model.learn(64)
+    envs = [gym.make(PENDULUM) for _ in range(3)]
+    episodes = run_matched_episodes(model.policy, envs, [5, 6, 7], horizon=30, record_trajectories=True)
+    offline = trajectory_uncertainty(model.policy, episodes, model.uncertainty_clip)
+    np.testing.assert_allclose(offline, episodes.uncertainty, rtol=1e-4, atol=1e-7)
+
+
+def test_cached_incumbent_halves_gate_steps_after_a_rollback() -> None:
+    recorder = Recorder()
+    model = CORE(
+        "MlpLstmPolicy",
+        PENDULUM,
+        **FAST,
+        gate_horizon=20,
+        gate_seed_refresh="promote",
+        gate_kwargs=dict(n_seeds=2, threshold_rule="anchored", anchor=1e9),
+    )
+    model.learn(3 * 144, callback=recorder)
+    assert [r.decision for r in recorder.records][:3] == ["rollback"] * 3
+    # 2 seeds x 20 steps per side; from the second decision on only the candidate is run
+    assert [r.gate_env_steps for r in recorder.records][:3] == [80, 40, 40]
+    assert recorder.records[1].seeds == recorder.records[0].seeds
+    assert recorder.records[1].incumbent_mean_return == recorder.records[0].incumbent_mean_return

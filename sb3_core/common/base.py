@@ -34,6 +34,18 @@ class NonFiniteError(FloatingPointError):
     """A loss, gradient or parameter became NaN or infinite during an update."""
 
 
+def clone_optimizer_state(state: dict[str, Any]) -> dict[str, Any]:
+    """A copy of an optimiser ``state_dict`` that shares no tensor with it (``state_dict`` returns references
+    to the live state, which the next ``step`` changes in place)."""
+    return {
+        "state": {
+            key: {name: v.clone() if isinstance(v, th.Tensor) else deepcopy(v) for name, v in entry.items()}
+            for key, entry in state["state"].items()
+        },
+        "param_groups": deepcopy(state["param_groups"]),
+    }
+
+
 def _require(condition: bool, message: str) -> None:
     if not condition:
         raise ValueError(message)
@@ -468,21 +480,21 @@ class RiskAwareOnPolicyAlgorithm(OnPolicyAlgorithm):
         """A deep copy of the gated state: actor parameters and buffers, and the actor optimiser state."""
         return {
             "params": [p.detach().clone() for p in self.policy.actor_parameters()],
-            "optimizer": deepcopy(self.policy.optimizer.state_dict()),
+            "optimizer": clone_optimizer_state(self.policy.optimizer.state_dict()),
         }
 
     def load_actor_state(self, state: dict[str, Any]) -> None:
         with th.no_grad():
             for p, saved in zip(self.policy.actor_parameters(), state["params"], strict=True):
                 p.copy_(saved)
-        self.policy.optimizer.load_state_dict(deepcopy(state["optimizer"]))
+        self.policy.optimizer.load_state_dict(clone_optimizer_state(state["optimizer"]))
 
     def critic_state(self) -> dict[str, Any]:
         """A deep copy of the critic (value function and ensemble) and its optimiser state."""
         return {
             "params": [p.detach().clone() for p in self.policy.critic_parameters()],
             "buffers": {k: v.clone() for k, v in self.policy.ensemble.named_buffers()},
-            "optimizer": deepcopy(self.policy.critic_optimizer.state_dict()),
+            "optimizer": clone_optimizer_state(self.policy.critic_optimizer.state_dict()),
         }
 
     def load_critic_state(self, state: dict[str, Any]) -> None:
@@ -491,7 +503,7 @@ class RiskAwareOnPolicyAlgorithm(OnPolicyAlgorithm):
                 p.copy_(saved)
             for name, buffer in self.policy.ensemble.named_buffers():
                 buffer.copy_(state["buffers"][name])
-        self.policy.critic_optimizer.load_state_dict(deepcopy(state["optimizer"]))
+        self.policy.critic_optimizer.load_state_dict(clone_optimizer_state(state["optimizer"]))
 
     def _rollout_kl(self, reference: list[th.Tensor]) -> float:
         """Mean KL(pi_theta || pi_ref) over the whole rollout, pi_ref's distribution parameters given."""

@@ -34,6 +34,10 @@ class MatchedEpisodes:
     shifts: list[Any]  # ``info["shift"]`` at reset (None when the env reports none)
     uncertainty: np.ndarray  # mean per-step ensemble variance along the trajectory (NaN when not measured)
     env_steps: int = 0
+    # Per seed, the observations the policy saw (after normalisation) and its actions, when recorded: enough to
+    # re-measure the uncertainty of the same episodes under a newer critic without stepping the env again
+    observations: list[np.ndarray] | None = None
+    actions: list[np.ndarray] | None = None
 
     def to_dict(self) -> dict[str, Any]:
         return {
@@ -186,6 +190,7 @@ def run_matched_episodes(
     noise_seed: int = 0,
     obs_normalizer: Callable[[Any], Any] | None = None,
     uncertainty_clip: float = 5.0,
+    record_trajectories: bool = False,
 ) -> MatchedEpisodes:
     """Run one episode per seed for ``policy``, all seeds stepped together.
 
@@ -197,6 +202,7 @@ def run_matched_episodes(
     :param noise_seed: seeds the per-seed action-noise streams (together with each seed)
     :param obs_normalizer: applied to observations before the policy (e.g. ``VecNormalize.normalize_obs``)
     :param uncertainty_clip: clamp of the ensemble variance for sb3_core policies
+    :param record_trajectories: keep each seed's (normalised) observations and actions (array observations only)
     """
     n = len(seeds)
     if n < 1:
@@ -223,6 +229,9 @@ def run_matched_episodes(
     active = np.ones(n, dtype=bool)
     starts = np.ones(n, dtype=np.float32)
     state = adapter.initial_state(n)
+    record = record_trajectories and not isinstance(observations[0], dict)
+    seen_obs: list[list[np.ndarray]] = [[] for _ in range(n)]
+    taken: list[list[np.ndarray]] = [[] for _ in range(n)]
     while active.any():
         batch = _stack(observations)
         if obs_normalizer is not None:
@@ -238,6 +247,9 @@ def run_matched_episodes(
         starts = np.zeros(n, dtype=np.float32)
         for i in np.flatnonzero(active):
             action = actions[i]
+            if record:
+                seen_obs[i].append(np.array(batch[i], dtype=np.float32))
+                taken[i].append(np.array(action))
             if discrete:
                 action = int(np.asarray(action).reshape(()))
             else:
@@ -261,7 +273,37 @@ def run_matched_episodes(
         shifts=shifts,
         uncertainty=uncertainty,
         env_steps=int(lengths.sum()),
+        observations=[np.stack(o) for o in seen_obs] if record else None,
+        actions=[np.stack(a) for a in taken] if record else None,
     )
+
+
+def trajectory_uncertainty(policy: RecurrentEnsemblePolicy, episodes: MatchedEpisodes, clip: float = 5.0) -> np.ndarray:
+    """Per-seed mean Var_m Q^(m)(h_t, a_t) of recorded episodes under the policy's current critic (Eq. 2's U^ms).
+
+    All episodes go through the critic encoder in one padded batch: no environment step.
+    """
+    if episodes.observations is None or episodes.actions is None:
+        raise ValueError("the episodes were run without record_trajectories=True")
+    n = len(episodes.observations)
+    lengths = np.array([len(o) for o in episodes.observations])
+    horizon = int(lengths.max())
+    obs = np.zeros((n, horizon, *episodes.observations[0].shape[1:]), dtype=np.float32)
+    act = np.zeros((n, horizon, *episodes.actions[0].shape[1:]), dtype=episodes.actions[0].dtype)
+    for i, (o, a) in enumerate(zip(episodes.observations, episodes.actions, strict=True)):
+        obs[i, : len(o)] = o
+        act[i, : len(a)] = a
+    device = policy.device
+    starts = th.zeros((n, horizon), device=device)
+    starts[:, 0] = 1.0
+    with th.no_grad():
+        obs_t = th.as_tensor(obs.reshape(n * horizon, *obs.shape[2:]), device=device)
+        state = policy.initial_state(n).vf
+        latent = policy.critic_latent_chunks(obs_t, state, starts)
+        act_t = th.as_tensor(act.reshape(n * horizon, *act.shape[2:]), device=device)
+        u = ensemble_variance(policy.ensemble_q(latent, act_t), clip).reshape(n, horizon).cpu().numpy()
+    mask = np.arange(horizon)[None, :] < lengths[:, None]
+    return (u * mask).sum(axis=1) / lengths
 
 
 def matched_evaluate(

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 from collections.abc import Callable, Iterator
 from typing import Any, ClassVar, TypeVar
 
@@ -15,7 +16,7 @@ from stable_baselines3.common.vec_env import VecEnv
 
 from sb3_core.common import gate as gate_math
 from sb3_core.common.base import NonFiniteError, RiskAwareOnPolicyAlgorithm, _require
-from sb3_core.common.matched import MatchedEnvPool, MatchedEpisodes, run_matched_episodes
+from sb3_core.common.matched import MatchedEnvPool, MatchedEpisodes, run_matched_episodes, trajectory_uncertainty
 from sb3_core.common.policies import RecurrentEnsemblePolicy
 from sb3_core.common.records import GateRecord
 
@@ -311,15 +312,18 @@ class CORE(RiskAwareOnPolicyAlgorithm):
             return spec
         if spec is None:
             spec = self._train_env_id
+        kwargs = dict(self.gate_env_kwargs)
         if spec is None and self.env is not None:
-            specs = self.env.get_attr("spec")
-            spec = specs[0] if specs and specs[0] is not None else None
+            # The registered spec of the training env, without the wrappers SB3 added (Monitor)
+            train_spec = self.env.get_attr("spec")[0]
+            if train_spec is not None:
+                spec = train_spec.id
+                kwargs = {**train_spec.kwargs, "max_episode_steps": train_spec.max_episode_steps, **kwargs}
         if spec is None:
             raise ValueError(
                 "CORE's gate needs environments it can reset with matched seeds: pass gate_env (an env id or a "
                 "factory) when the training env was not made from a registered id"
             )
-        kwargs = self.gate_env_kwargs
         return lambda: gym.make(spec, **kwargs)
 
     def _obs_normalizer(self) -> Callable[[Any], Any] | None:
@@ -336,11 +340,21 @@ class CORE(RiskAwareOnPolicyAlgorithm):
         assert self._gate_seeds is not None
         return self._gate_seeds
 
+    @property
+    def _cache_incumbent(self) -> bool:
+        """Reuse the incumbent's episodes while it stays: only with fixed seeds and deterministic actions (with
+        common random numbers the noise stream is drawn anew each decision)."""
+        return self.gate_seed_refresh == "promote" and self.gate_deterministic
+
     def _matched(self, seeds: list[int]) -> MatchedEpisodes:
         if self._gate_pool is None:
             self._gate_pool = MatchedEnvPool(self._gate_factory())
         envs = self._gate_pool.get(len(seeds))
-        noise_seed = int(self.gate_rng.integers(0, 2**31 - 1)) if not self.gate_deterministic else 0
+        if self.gate_deterministic:
+            noise_seed = 0
+        else:
+            # One noise stream per decision, shared by both sides (they are evaluated back to back)
+            noise_seed = self._decision_noise_seed
         episodes = run_matched_episodes(
             self.policy,
             envs,
@@ -350,6 +364,7 @@ class CORE(RiskAwareOnPolicyAlgorithm):
             noise_seed=noise_seed,
             obs_normalizer=self._obs_normalizer(),
             uncertainty_clip=self.uncertainty_clip,
+            record_trajectories=self._cache_incumbent,
         )
         return episodes
 
@@ -364,18 +379,21 @@ class CORE(RiskAwareOnPolicyAlgorithm):
         """Evaluate incumbent and candidate on one matched seed set and act on Eqs. 6-9."""
         assert self._committed_actor is not None
         seeds = self._draw_seeds()
-        if self.gate_deterministic is False:
-            # Common random numbers need the same noise seed for both sides: no cache across draws
-            self._incumbent_cache = None
+        self._decision_noise_seed = int(self.gate_rng.integers(0, 2**31 - 1))
         candidate_state = self.actor_state()
         gate_steps = 0
-        # The incumbent's side (its ensemble uncertainty is measured under the same critic snapshot phi_k)
+        # The incumbent's side, both sides measured under the same critic snapshot phi_k
         incumbent = self._incumbent_cache
-        if incumbent is None or self.gate_seed_refresh == "always":
+        if incumbent is None:
             self.load_actor_state(self._committed_actor)
             incumbent = self._matched(seeds)
             gate_steps += incumbent.env_steps
             self.load_actor_state(candidate_state)
+        else:
+            # Same seeds, same deterministic policy: the same episodes. Only the critic moved: re-measure U^ms
+            incumbent = dataclasses.replace(
+                incumbent, uncertainty=trajectory_uncertainty(self.policy, incumbent, self.uncertainty_clip)
+            )
         candidate = self._matched(seeds)
         gate_steps += candidate.env_steps
 
@@ -394,10 +412,9 @@ class CORE(RiskAwareOnPolicyAlgorithm):
         # Algorithm 1's invariants: only promote commits theta*; monitor / rollback keep theta_k
         if decision == "promote":
             self._committed_actor = candidate_state
-            self._incumbent_cache = candidate if self.gate_seed_refresh == "promote" else None
-            if self.gate_seed_refresh == "promote":
-                self._gate_seeds = None  # a new incumbent: a fresh matched set next time
-                self._incumbent_cache = None
+            # A new incumbent: a fresh matched set next time (whatever gate_seed_refresh says)
+            self._gate_seeds = None
+            self._incumbent_cache = None
             self.pivot_scale = min(1.0, self.pivot_scale * self.pivot_relax)
         elif decision == "monitor" and self.monitor_mode == "blend":
             self.load_actor_state(self._committed_actor)
@@ -406,7 +423,7 @@ class CORE(RiskAwareOnPolicyAlgorithm):
             self._incumbent_cache = None
         else:
             self.load_actor_state(self._committed_actor)
-            self._incumbent_cache = incumbent if self.gate_seed_refresh == "promote" else None
+            self._incumbent_cache = incumbent if self._cache_incumbent else None
             if decision == "rollback":
                 self.pivot_scale = max(self.pivot_min_scale, self.pivot_scale * self.pivot_factor)
 
