@@ -60,14 +60,14 @@ def main() -> None:
             elapsed = time.perf_counter() - start
             rates[name].append(model.num_timesteps / elapsed)
             if name == "CORE":
-                extra[name] = (
-                    f"(of {model.num_timesteps} steps, {model.total_gate_env_steps} gate; decisions {model.gate_counts})"
-                )
+                gate_steps = model.total_gate_env_steps
+                extra[name] = f"(of {model.num_timesteps} steps, {gate_steps} gate; decisions {model.gate_counts})"
             env.close()
     print(f"{args.env}: {n_envs} envs x {n_steps} steps, 10 epochs, batch 256, hidden 64, 1 torch thread")
     print(
-        f"python {platform.python_version()}, torch {th.__version__}, stable-baselines3 {stable_baselines3.__version__}, "
-        f"sb3-contrib {sb3_contrib.__version__}, sb3_core {sb3_core.__version__}; {args.rounds} rounds of {budget} steps"
+        f"python {platform.python_version()}, torch {th.__version__}, "
+        f"stable-baselines3 {stable_baselines3.__version__}, sb3-contrib {sb3_contrib.__version__}, "
+        f"sb3_core {sb3_core.__version__}; {args.rounds} rounds of {budget} steps"
     )
     for name, values in rates.items():
         print(
