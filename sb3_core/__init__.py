@@ -5,6 +5,8 @@ from sb3_core.common.gate import GATE_PROFILES, GateProfile
 from sb3_core.common.matched import matched_evaluate
 from sb3_core.common.records import GateRecord
 from sb3_core.core import CORE
+from sb3_core.ppo_cvar import PPOCVaR
+from sb3_core.trpo_u import TRPOU
 from sb3_core.version import __version__
 
 __all__ = [
@@ -14,7 +16,9 @@ __all__ = [
     "GateLogCallback",
     "GateProfile",
     "GateRecord",
+    "PPOCVaR",
     "StopOnRollbacksCallback",
+    "TRPOU",
     "__version__",
     "matched_evaluate",
 ]

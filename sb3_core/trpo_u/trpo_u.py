@@ -1,0 +1,374 @@
+"""TRPO-U: a natural-gradient trust-region step with the ensemble uncertainty penalty, without the gate of CORE."""
+
+from __future__ import annotations
+
+import math
+from functools import partial
+from typing import Any, ClassVar, TypeVar
+
+import torch as th
+from gymnasium import spaces
+from sb3_contrib.common.recurrent.type_aliases import RNNStates
+from sb3_contrib.common.utils import conjugate_gradient_solver, flat_grad
+from stable_baselines3.common.type_aliases import GymEnv, MaybeCallback, Schedule
+from torch import nn
+
+from sb3_core.common import risk
+from sb3_core.common.base import NonFiniteError, RiskAwareOnPolicyAlgorithm, _require
+from sb3_core.common.buffers import ChunkSamples
+from sb3_core.common.policies import RecurrentEnsemblePolicy
+
+SelfTRPOU = TypeVar("SelfTRPOU", bound="TRPOU")
+
+
+def every_kth_chunk(batch: ChunkSamples, factor: int) -> ChunkSamples:
+    """Keep chunks ``0, factor, 2 * factor, ...`` of a batch of chunks (whole sequences, with their states).
+
+    :param batch: chunks flattened chunk-major, as :meth:`~sb3_core.common.buffers.ChunkedRolloutBuffer.get_chunks`
+        yields them
+    :param factor: keep one chunk in ``factor``
+    :return: the sub-sampled batch
+    """
+    n_chunks, chunk_len = batch.episode_starts.shape
+    device = batch.episode_starts.device
+    chunks = th.arange(0, n_chunks, factor, device=device)
+    rows = (chunks[:, None] * chunk_len + th.arange(chunk_len, device=device)).flatten()
+    if isinstance(batch.observations, dict):
+        observations: Any = {key: value[rows] for key, value in batch.observations.items()}
+    else:
+        observations = batch.observations[rows]
+    return ChunkSamples(
+        observations=observations,
+        actions=batch.actions[rows],
+        old_values=batch.old_values[rows],
+        old_log_prob=batch.old_log_prob[rows],
+        advantages=batch.advantages[rows],
+        returns=batch.returns[rows],
+        uncertainty=batch.uncertainty[rows],
+        bootstrap_weights=batch.bootstrap_weights[:, rows],
+        rnn_states=RNNStates(
+            tuple(s[:, chunks] for s in batch.rnn_states.pi), tuple(s[:, chunks] for s in batch.rnn_states.vf)
+        ),
+        episode_starts=batch.episode_starts[chunks],
+        flat_index=batch.flat_index[rows],
+    )
+
+
+class TRPOU(RiskAwareOnPolicyAlgorithm):
+    """Trust-region policy optimisation with uncertainty regularisation (the paper's "TRPO-U" baseline, ext1).
+
+    Each iteration: collect a rollout; compute the (optionally CVaR-weighted, Eq. 1) advantages; fit the value
+    function and the bootstrap ensemble critic (Eq. 2) and score the per-step ensemble uncertainty u_t; then take
+    one natural-gradient step on the actor, as sb3-contrib's TRPO does, on the surrogate
+
+        L(theta) = mean(ratio_t * A_t) - beta * mean(ratio_t * u_t),  ratio_t = pi_theta(a_t | h_t) / pi_old(a_t | h_t)
+
+    subject to mean KL(pi_theta || pi_old) <= ``target_kl`` over the batch. The KL and its Fisher-vector products
+    (double backpropagation) are computed on whole chunks of ``chunk_len`` steps, starting from the recurrent
+    states stored during the rollout, so recurrent policies get the Fisher matrix over sequences. The search
+    direction comes from conjugate gradients, the step from a backtracking line search that accepts the first
+    point where the KL is within ``target_kl`` and the surrogate improved; when none is accepted, the actor keeps
+    its parameters exactly. There is no gate: an accepted step is committed.
+
+    By default the objective is the mean return (``cvar_lambda=0.0``): TRPO-U is a trust-region method with
+    uncertainty regularisation; ``cvar_lambda > 0`` adds the CVaR term of Eq. 1 as in CORE.
+
+    :param policy: the policy model to use (``MlpLstmPolicy``, ``MlpGruPolicy``, ``MlpPolicy``, ...)
+    :param env: the environment to learn from (if registered in Gym, can be str)
+    :param learning_rate: learning rate of the critic (value function and ensemble), a float or a schedule of the
+        remaining progress; the actor moves by natural-gradient steps and uses no optimiser
+    :param n_steps: steps per environment per rollout (a multiple of ``chunk_len``)
+    :param batch_size: minibatch size in steps of the critic updates
+    :param gamma: discount factor
+    :param gae_lambda: GAE lambda
+    :param cg_max_steps: maximum number of conjugate-gradient iterations
+    :param cg_damping: damping added to the Fisher-vector product
+    :param line_search_shrinking_factor: step-size reduction factor of the backtracking line search, in (0, 1)
+    :param line_search_max_iter: maximum number of line-search iterations
+    :param n_critic_updates: epochs of critic updates over the rollout per policy update
+    :param target_kl: trust-region radius on the mean KL(pi_theta || pi_old) over the batch
+    :param sub_sampling_factor: use one chunk in ``sub_sampling_factor`` for the actor step (faster)
+    :param uncertainty_coef: beta >= 0, the weight of the ensemble uncertainty penalty
+    :param vf_coef: weight of the value loss in the critic loss
+    :param max_grad_norm: gradient clipping norm of the critic updates
+    :param chunk_len: truncated-BPTT length (the paper's 8-step history)
+    :param cvar_alpha: tail level alpha of CVaR_alpha (Eq. 1), in (0, 1]
+    :param cvar_lambda: weight lambda >= 0 of the CVaR term (Eq. 1); 0 (the default) is the mean objective
+    :param robust: False switches off both the CVaR term and the uncertainty penalty
+    :param ensemble_coef: weight of the ensemble regression loss in the critic loss
+    :param bootstrap: ``"poisson"`` or ``"bernoulli"`` masks per transition per head
+    :param uncertainty_clip: clamp of the ensemble variance, [0, uncertainty_clip]
+    :param normalize_advantage: normalise the advantages over the batch of the actor step
+    :param stats_window_size: window of the rollout logging statistics
+    :param tensorboard_log: tensorboard log folder
+    :param policy_kwargs: keyword arguments of the policy
+    :param verbose: 0 none, 1 info, 2 debug
+    :param seed: seed of the random generators
+    :param device: torch device
+    :param _init_setup_model: build the networks at construction
+    """
+
+    alias_policy_kwargs: ClassVar[dict[str, dict[str, Any]]] = RiskAwareOnPolicyAlgorithm.alias_policy_kwargs
+
+    def __init__(
+        self,
+        policy: str | type[RecurrentEnsemblePolicy],
+        env: GymEnv | str,
+        learning_rate: float | Schedule = 1e-3,
+        n_steps: int = 2048,
+        batch_size: int = 128,
+        gamma: float = 0.99,
+        gae_lambda: float = 0.95,
+        cg_max_steps: int = 15,
+        cg_damping: float = 0.1,
+        line_search_shrinking_factor: float = 0.8,
+        line_search_max_iter: int = 10,
+        n_critic_updates: int = 10,
+        target_kl: float = 0.01,
+        sub_sampling_factor: int = 1,
+        uncertainty_coef: float = 0.05,
+        vf_coef: float = 0.5,
+        max_grad_norm: float = 0.5,
+        chunk_len: int = 8,
+        cvar_alpha: float = 0.4,
+        cvar_lambda: float = 0.0,
+        robust: bool = True,
+        ensemble_coef: float = 1.0,
+        bootstrap: str = "poisson",
+        uncertainty_clip: float = 5.0,
+        normalize_advantage: bool = True,
+        stats_window_size: int = 100,
+        tensorboard_log: str | None = None,
+        policy_kwargs: dict[str, Any] | None = None,
+        verbose: int = 0,
+        seed: int | None = None,
+        device: th.device | str = "auto",
+        _init_setup_model: bool = True,
+    ) -> None:
+        # Validation before any environment is built or stepped
+        _require(math.isfinite(target_kl) and target_kl > 0, f"target_kl must be a finite number > 0, got {target_kl}")
+        _require(cg_max_steps >= 1, f"cg_max_steps must be >= 1, got {cg_max_steps}")
+        risk.validate_nonneg("cg_damping", cg_damping)
+        _require(
+            0.0 < line_search_shrinking_factor < 1.0,
+            f"line_search_shrinking_factor must be in (0, 1), got {line_search_shrinking_factor}",
+        )
+        _require(line_search_max_iter >= 1, f"line_search_max_iter must be >= 1, got {line_search_max_iter}")
+        _require(n_critic_updates >= 1, f"n_critic_updates must be >= 1, got {n_critic_updates}")
+        _require(sub_sampling_factor >= 1, f"sub_sampling_factor must be >= 1, got {sub_sampling_factor}")
+        self.cg_max_steps = cg_max_steps
+        self.cg_damping = cg_damping
+        self.line_search_shrinking_factor = line_search_shrinking_factor
+        self.line_search_max_iter = line_search_max_iter
+        self.target_kl = target_kl
+        self.sub_sampling_factor = sub_sampling_factor
+        super().__init__(
+            policy,
+            env,
+            learning_rate=learning_rate,
+            n_steps=n_steps,
+            batch_size=batch_size,
+            n_epochs=n_critic_updates,
+            gamma=gamma,
+            gae_lambda=gae_lambda,
+            ent_coef=0.0,  # TRPO has no entropy bonus
+            vf_coef=vf_coef,
+            max_grad_norm=max_grad_norm,
+            chunk_len=chunk_len,
+            cvar_alpha=cvar_alpha,
+            cvar_lambda=cvar_lambda,
+            uncertainty_coef=uncertainty_coef,
+            robust=robust,
+            ensemble_coef=ensemble_coef,
+            bootstrap=bootstrap,
+            uncertainty_clip=uncertainty_clip,
+            normalize_advantage=normalize_advantage,
+            stats_window_size=stats_window_size,
+            tensorboard_log=tensorboard_log,
+            policy_kwargs=policy_kwargs,
+            verbose=verbose,
+            seed=seed,
+            device=device,
+            _init_setup_model=False,
+        )
+        if _init_setup_model:
+            self._setup_model()
+
+    @property
+    def n_critic_updates(self) -> int:
+        """Epochs of critic updates per policy update (the base class's ``n_epochs``)."""
+        return self.n_epochs
+
+    @n_critic_updates.setter
+    def n_critic_updates(self, value: int) -> None:
+        self.n_epochs = value
+
+    def _setup_model(self) -> None:
+        super()._setup_model()
+        # Saved with the model; SB3's load() restores it before calling _setup_model
+        if getattr(self, "nonfinite_events", None) is None:
+            self.nonfinite_events = 0
+
+    # ------------------------------------------------------------------ the iteration
+    def train(self) -> None:
+        """Critic fit, then one natural-gradient step of the actor on the rollout just collected."""
+        self.policy.set_training_mode(True)
+        self._update_learning_rates()
+        actor_before = self.actor_state()
+        critic_before = self.critic_state()
+        logs: dict[str, float] = {}
+        try:
+            # Eq. 1: (CVaR-weighted) advantages over the rollout's trajectory segments
+            logs.update(self._compute_risk_advantages())
+            # Eq. 2: value function and ensemble, then the per-step uncertainty u_t of the rollout
+            logs.update(self._fit_critic())
+            logs["train/uncertainty"] = self._score_uncertainty()
+            beta = self.uncertainty_coef if self.robust else 0.0
+            logs.update(self._natural_gradient_step(beta))
+        except NonFiniteError as error:
+            # Nothing non-finite is kept: actor and critic go back to their state before this update
+            self.nonfinite_events += 1
+            self.load_actor_state(actor_before)
+            self.load_critic_state(critic_before)
+            logs.update({"train/is_line_search_success": 0.0, "train/kl_divergence_loss": 0.0})
+            if self.verbose >= 1:
+                print(f"TRPOU: {error}; the update is rolled back")
+        logs["train/nonfinite_events"] = float(self.nonfinite_events)
+        for key, value in logs.items():
+            self.logger.record(key, value)
+        if hasattr(self.policy, "log_std"):
+            self.logger.record("train/std", th.exp(self.policy.log_std).mean().item())
+        self._n_updates += 1
+        self.logger.record("train/n_updates", self._n_updates, exclude="tensorboard")
+
+    # ------------------------------------------------------------------ the actor step
+    def _actor_batch(self) -> ChunkSamples:
+        """The whole rollout as one batch of chunks (one chunk in ``sub_sampling_factor``)."""
+        batch = next(iter(self.rollout_buffer.get_chunks(self.chunk_len, None, shuffle=False)))
+        if self.sub_sampling_factor > 1:
+            batch = every_kth_chunk(batch, self.sub_sampling_factor)
+        return batch
+
+    def _surrogate(
+        self, batch: ChunkSamples, actions: th.Tensor, advantages: th.Tensor, beta: float
+    ) -> tuple[th.Tensor, th.Tensor, Any]:
+        """:return: the surrogate L(theta), the uncertainty term mean(ratio * u) and the action distribution"""
+        distribution = self.policy.actor_distribution_chunks(
+            batch.observations, batch.rnn_states.pi, batch.episode_starts
+        )
+        ratio = th.exp(distribution.log_prob(actions) - batch.old_log_prob)
+        penalty = (ratio * batch.uncertainty).mean()
+        return (ratio * advantages).mean() - beta * penalty, penalty, distribution
+
+    def _natural_gradient_step(self, beta: float) -> dict[str, float]:
+        """Conjugate gradients on the Fisher-vector product, then a backtracking line search on surrogate and KL.
+
+        :param beta: weight of the uncertainty penalty in the surrogate
+        :return: the logs of the step
+        """
+        batch = self._actor_batch()
+        actions = batch.actions.long().flatten() if isinstance(self.action_space, spaces.Discrete) else batch.actions
+        advantages = batch.advantages
+        if self.normalize_advantage and len(advantages) > 1:
+            advantages = (advantages - advantages.mean()) / (advantages.std() + 1e-8)
+        params = self.policy.actor_parameters()
+
+        # cuDNN's RNN kernels have no double backward; the Fisher-vector product needs one
+        with th.backends.cudnn.flags(enabled=False):
+            objective, penalty, distribution = self._surrogate(batch, actions, advantages, beta)
+        reference = self._dist_tensor(distribution).detach()
+        kl = self._kl_to(distribution, reference).mean()
+        self._check_finite(objective, "surrogate objective")
+        self._check_finite(kl, "KL divergence")
+
+        # Parameters with a KL gradient; the graph of that gradient is kept for the Fisher-vector products
+        kl_grads = th.autograd.grad(kl, params, create_graph=True, allow_unused=True)
+        actor_params = [p for p, g in zip(params, kl_grads, strict=True) if g is not None]
+        grad_kl = th.cat([g.reshape(-1) for g in kl_grads if g is not None])
+        objective_gradient = flat_grad(objective, actor_params, retain_graph=True)
+        self._check_finite(objective_gradient, "surrogate gradient")
+
+        fisher_vector_product = partial(self.hessian_vector_product, actor_params, grad_kl)
+        search_direction = conjugate_gradient_solver(
+            fisher_vector_product, objective_gradient, max_iter=self.cg_max_steps
+        )
+        self._check_finite(search_direction, "search direction")
+        curvature = float(th.dot(search_direction, fisher_vector_product(search_direction, retain_graph=False)))
+
+        original_params = [p.detach().clone() for p in actor_params]
+        old_objective = float(objective.item())
+        new_objective, new_kl, new_penalty = old_objective, 0.0, float(penalty.item())
+        is_success = False
+        n_iter = 0
+        if math.isfinite(curvature) and curvature > 0:
+            # Largest step of the quadratic model of the KL: 1/2 s^T F s = target_kl
+            max_step = math.sqrt(2 * self.target_kl / curvature)
+            coeff = 1.0
+            with th.no_grad():
+                for n_iter in range(1, self.line_search_max_iter + 1):  # noqa: B007 (read after the loop)
+                    self._set_params(actor_params, original_params, search_direction, coeff * max_step)
+                    candidate, candidate_penalty, distribution = self._surrogate(batch, actions, advantages, beta)
+                    candidate_kl = float(self._kl_to(distribution, reference).mean().item())
+                    candidate_objective = float(candidate.item())
+                    # NaN compares false: a non-finite candidate is never accepted
+                    if candidate_kl <= self.target_kl and candidate_objective > old_objective:
+                        is_success = True
+                        new_objective, new_kl = candidate_objective, candidate_kl
+                        new_penalty = float(candidate_penalty.item())
+                        break
+                    coeff *= self.line_search_shrinking_factor
+        if not is_success:
+            # The actor keeps its parameters, bit for bit
+            with th.no_grad():
+                for param, original in zip(actor_params, original_params, strict=True):
+                    param.copy_(original)
+        for param in actor_params:
+            self._check_finite(param, "actor parameter")
+        return {
+            "train/policy_objective": new_objective,
+            "train/kl_divergence_loss": new_kl,
+            "train/is_line_search_success": float(is_success),
+            "train/line_search_iterations": float(n_iter),
+            "train/uncertainty_penalty": new_penalty,
+        }
+
+    @staticmethod
+    def _set_params(params: list[nn.Parameter], originals: list[th.Tensor], direction: th.Tensor, step: float) -> None:
+        """theta = theta_old + step * direction, the flat direction split over the parameters."""
+        start = 0
+        for param, original in zip(params, originals, strict=True):
+            n = param.numel()
+            param.copy_(original + step * direction[start : start + n].view_as(param))
+            start += n
+
+    def hessian_vector_product(
+        self, params: list[nn.Parameter], grad_kl: th.Tensor, vector: th.Tensor, retain_graph: bool = True
+    ) -> th.Tensor:
+        """The product of the Fisher matrix (the Hessian of the mean KL at theta_old) with a vector, plus damping.
+
+        :param params: parameters of the Hessian
+        :param grad_kl: flat gradient of the KL divergence, with its graph
+        :param vector: the vector to multiply
+        :param retain_graph: keep the graph for further products
+        :return: ``F v + cg_damping * v``
+        """
+        jacobian_vector_product = (grad_kl * vector).sum()
+        return flat_grad(jacobian_vector_product, params, retain_graph=retain_graph) + self.cg_damping * vector
+
+    def learn(
+        self: SelfTRPOU,
+        total_timesteps: int,
+        callback: MaybeCallback = None,
+        log_interval: int = 1,
+        tb_log_name: str = "TRPOU",
+        reset_num_timesteps: bool = True,
+        progress_bar: bool = False,
+    ) -> SelfTRPOU:
+        return super().learn(
+            total_timesteps=total_timesteps,
+            callback=callback,
+            log_interval=log_interval,
+            tb_log_name=tb_log_name,
+            reset_num_timesteps=reset_num_timesteps,
+            progress_bar=progress_bar,
+        )
