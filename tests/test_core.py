@@ -306,6 +306,9 @@ def test_recorded_trajectories_reproduce_the_online_uncertainty() -> None:
     episodes = run_matched_episodes(model.policy, envs, [5, 6, 7], horizon=30, record_trajectories=True)
     offline = trajectory_uncertainty(model.policy, episodes, model.uncertainty_clip)
     np.testing.assert_allclose(offline, episodes.uncertainty, rtol=1e-4, atol=1e-7)
+    batched = run_matched_episodes(model.policy, envs, [5, 6, 7], horizon=30, uncertainty="offline")
+    np.testing.assert_allclose(batched.uncertainty, episodes.uncertainty, rtol=1e-4, atol=1e-7)
+    np.testing.assert_array_equal(batched.returns, episodes.returns)
 
 
 def test_cached_incumbent_halves_gate_steps_after_a_rollback() -> None:

@@ -250,8 +250,9 @@ class RiskAwareOnPolicyAlgorithm(OnPolicyAlgorithm):
 
     def set_env(self, env: GymEnv, force_reset: bool = True) -> None:
         super().set_env(env, force_reset=force_reset)
-        # Recurrent states follow the number of environments
-        self._last_rnn_states = self.policy.initial_state(self.n_envs)
+        if force_reset:
+            # New episodes start: so does the history of the recurrent states
+            self._last_rnn_states = self.policy.initial_state(self.n_envs)
 
     # ------------------------------------------------------------------ rollouts
     def collect_rollouts(

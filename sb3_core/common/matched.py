@@ -75,12 +75,20 @@ def _noise_shape(space: spaces.Space) -> tuple[int, ...]:
 
 
 class EnsemblePolicyAdapter:
-    """Adapter for sb3_core policies; also measures Var_m Q^(m)(h_t, a_t) along the trajectory."""
+    """Adapter for sb3_core policies; with ``online_uncertainty`` it also measures Var_m Q^(m)(h_t, a_t) at
+    every step (otherwise the caller measures it afterwards on the recorded trajectory, in one batch)."""
 
-    def __init__(self, policy: RecurrentEnsemblePolicy, deterministic: bool, uncertainty_clip: float = 5.0) -> None:
+    def __init__(
+        self,
+        policy: RecurrentEnsemblePolicy,
+        deterministic: bool,
+        uncertainty_clip: float = 5.0,
+        online_uncertainty: bool = True,
+    ) -> None:
         self.policy = policy
         self.deterministic = deterministic
         self.uncertainty_clip = uncertainty_clip
+        self.online_uncertainty = online_uncertainty
 
     def initial_state(self, n: int) -> Any:
         return self.policy.initial_state(n)
@@ -90,20 +98,20 @@ class EnsemblePolicyAdapter:
 
     def act(
         self, obs: Any, state: Any, starts: np.ndarray, noise: np.ndarray | None
-    ) -> tuple[np.ndarray, Any, np.ndarray]:
+    ) -> tuple[np.ndarray, Any, np.ndarray | None]:
         policy = self.policy
         with th.no_grad():
             obs_t, _ = policy.obs_to_tensor(obs)
             starts_t = th.as_tensor(starts, dtype=th.float32, device=policy.device)
-            dist, pi_state = policy.actor_step(obs_t, state.pi, starts_t)
-            if self.deterministic or noise is None:
-                actions = dist.get_actions(deterministic=self.deterministic)
-            else:
-                actions = sample_with_noise(dist, th.as_tensor(noise, dtype=th.float32, device=policy.device))
-            latent, vf_state = policy.critic_step(obs_t, state.vf, starts_t)
-            u = ensemble_variance(policy.ensemble_q(latent, actions), self.uncertainty_clip)
+            noise_t = None if noise is None else th.as_tensor(noise, dtype=th.float32, device=policy.device)
+            actions, pi_state = policy.actor_actions_step(obs_t, state.pi, starts_t, self.deterministic, noise_t)
+            u = None
+            vf_state = state.vf
+            if self.online_uncertainty:
+                latent, vf_state = policy.critic_step(obs_t, state.vf, starts_t)
+                u = ensemble_variance(policy.ensemble_q(latent, actions), self.uncertainty_clip).cpu().numpy()
         new_state = type(state)(pi_state, vf_state)
-        return actions.cpu().numpy().reshape(len(starts), *policy.action_space.shape), new_state, u.cpu().numpy()
+        return actions.cpu().numpy().reshape(len(starts), *policy.action_space.shape), new_state, u
 
 
 class SB3ModelAdapter:
@@ -148,12 +156,12 @@ class SB3ModelAdapter:
         return actions.cpu().numpy().reshape(len(starts), *policy.action_space.shape), state, None
 
 
-def as_adapter(policy_or_model: Any, deterministic: bool, uncertainty_clip: float = 5.0) -> PolicyAdapter:
-    if isinstance(policy_or_model, RecurrentEnsemblePolicy):
-        return EnsemblePolicyAdapter(policy_or_model, deterministic, uncertainty_clip)
-    policy = getattr(policy_or_model, "policy", None)
+def as_adapter(
+    policy_or_model: Any, deterministic: bool, uncertainty_clip: float = 5.0, online_uncertainty: bool = True
+) -> PolicyAdapter:
+    policy = getattr(policy_or_model, "policy", policy_or_model)
     if isinstance(policy, RecurrentEnsemblePolicy):
-        return EnsemblePolicyAdapter(policy, deterministic, uncertainty_clip)
+        return EnsemblePolicyAdapter(policy, deterministic, uncertainty_clip, online_uncertainty)
     return SB3ModelAdapter(policy_or_model, deterministic)
 
 
@@ -191,6 +199,7 @@ def run_matched_episodes(
     obs_normalizer: Callable[[Any], Any] | None = None,
     uncertainty_clip: float = 5.0,
     record_trajectories: bool = False,
+    uncertainty: str = "online",
 ) -> MatchedEpisodes:
     """Run one episode per seed for ``policy``, all seeds stepped together.
 
@@ -203,7 +212,12 @@ def run_matched_episodes(
     :param obs_normalizer: applied to observations before the policy (e.g. ``VecNormalize.normalize_obs``)
     :param uncertainty_clip: clamp of the ensemble variance for sb3_core policies
     :param record_trajectories: keep each seed's (normalised) observations and actions (array observations only)
+    :param uncertainty: for sb3_core policies, ``"online"`` measures the ensemble variance at every step;
+        ``"offline"`` records the trajectories and measures it afterwards in one batched critic pass (the same
+        numbers, fewer small forward passes; array observations only, else online)
     """
+    if uncertainty not in ("online", "offline"):
+        raise ValueError(f"uncertainty must be 'online' or 'offline', got {uncertainty!r}")
     n = len(seeds)
     if n < 1:
         raise ValueError("seeds must hold at least one seed")
@@ -211,7 +225,9 @@ def run_matched_episodes(
         raise ValueError(f"need one environment per seed: {len(envs)} envs for {n} seeds")
     if horizon is not None and horizon < 1:
         raise ValueError(f"horizon must be >= 1 or None, got {horizon}")
-    adapter = as_adapter(policy, deterministic, uncertainty_clip)
+    offline = uncertainty == "offline" and not isinstance(envs[0].observation_space, spaces.Dict)
+    record_trajectories = record_trajectories or offline
+    adapter = as_adapter(policy, deterministic, uncertainty_clip, online_uncertainty=not offline)
     noise_rngs = [np.random.default_rng(np.random.SeedSequence([int(noise_seed), int(s)])) for s in seeds]
     noise_shape = adapter.noise_shape()
     discrete = isinstance(envs[0].action_space, spaces.Discrete)
@@ -264,18 +280,21 @@ def run_matched_episodes(
             observations[i] = obs
             if terminated or truncated or (horizon is not None and lengths[i] >= horizon):
                 active[i] = False
-    uncertainty = u_sum / np.maximum(lengths, 1) if u_measured else np.full(n, np.nan)
-    return MatchedEpisodes(
+    per_seed_u = u_sum / np.maximum(lengths, 1) if u_measured else np.full(n, np.nan)
+    episodes = MatchedEpisodes(
         seeds=[int(s) for s in seeds],
         returns=returns,
         successes=successes,
         lengths=lengths,
         shifts=shifts,
-        uncertainty=uncertainty,
+        uncertainty=per_seed_u,
         env_steps=int(lengths.sum()),
         observations=[np.stack(o) for o in seen_obs] if record else None,
         actions=[np.stack(a) for a in taken] if record else None,
     )
+    if offline and isinstance(adapter, EnsemblePolicyAdapter):
+        episodes.uncertainty = trajectory_uncertainty(adapter.policy, episodes, uncertainty_clip)
+    return episodes
 
 
 def trajectory_uncertainty(policy: RecurrentEnsemblePolicy, episodes: MatchedEpisodes, clip: float = 5.0) -> np.ndarray:

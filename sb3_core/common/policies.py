@@ -240,6 +240,32 @@ class RecurrentEnsemblePolicy(ActorCriticPolicy):
             latent, state = self.actor_encoder.step(latent, state, episode_starts)
         return self._get_action_dist_from_latent(self.mlp_extractor.forward_actor(latent)), state
 
+    def actor_actions_step(
+        self,
+        obs: th.Tensor | dict[str, th.Tensor],
+        state: RNNState,
+        episode_starts: th.Tensor,
+        deterministic: bool,
+        noise: th.Tensor | None = None,
+    ) -> tuple[th.Tensor, RNNState]:
+        """Actions straight from the action head, without building a torch Distribution (the gate's hot path).
+
+        Deterministic: the mean (Box) or the arg-max (Discrete), as ``get_actions(deterministic=True)``.
+        Otherwise the draw uses the given noise (common random numbers), see :func:`gaussian_with_noise` and
+        :func:`categorical_with_noise`.
+        """
+        latent = self._features(obs, "pi")
+        if self.actor_encoder is not None:
+            latent, state = self.actor_encoder.step(latent, state, episode_starts)
+        head = self.action_net(self.mlp_extractor.forward_actor(latent))
+        if isinstance(self.action_space, spaces.Discrete):
+            actions = th.argmax(head, dim=-1) if deterministic or noise is None else categorical_with_noise(head, noise)
+        elif deterministic or noise is None:
+            actions = head
+        else:
+            actions = gaussian_with_noise(head, th.exp(self.log_std), noise)
+        return actions, state
+
     def critic_step(
         self, obs: th.Tensor | dict[str, th.Tensor], state: RNNState, episode_starts: th.Tensor
     ) -> tuple[th.Tensor, RNNState]:
@@ -363,19 +389,27 @@ class RecurrentEnsemblePolicy(ActorCriticPolicy):
         return actions, out_state
 
 
+def gaussian_with_noise(mean: th.Tensor, std: th.Tensor, noise: th.Tensor) -> th.Tensor:
+    """A diagonal-Gaussian draw with given standard-normal noise: ``mean + std * noise``."""
+    return mean + std * noise
+
+
+def categorical_with_noise(logits: th.Tensor, noise: th.Tensor) -> th.Tensor:
+    """A categorical draw by Gumbel-max with given uniform noise u in (0, 1): ``argmax(logits - log(-log u))``."""
+    gumbel = -th.log(-th.log(noise.clamp(1e-12, 1.0 - 1e-7)))
+    return th.argmax(logits + gumbel, dim=-1)
+
+
 def sample_with_noise(distribution: Distribution, noise: th.Tensor) -> th.Tensor:
     """Draw actions from ``distribution`` with externally supplied noise (common random numbers).
 
-    Diagonal Gaussian: ``mean + std * noise`` with standard-normal noise of the action shape. Categorical:
-    Gumbel-max, ``argmax(logits - log(-log u))`` with uniform noise u in (0, 1) of shape (batch, n).
+    Diagonal Gaussian: standard-normal noise of the action shape. Categorical: uniform noise of shape (batch, n).
     """
     if isinstance(distribution, DiagGaussianDistribution):
         normal = distribution.distribution
-        return normal.loc + normal.scale * noise
+        return gaussian_with_noise(normal.loc, normal.scale, noise)
     if isinstance(distribution, CategoricalDistribution):
-        logits = distribution.distribution.logits
-        gumbel = -th.log(-th.log(noise.clamp(1e-12, 1.0 - 1e-7)))
-        return th.argmax(logits + gumbel, dim=-1)
+        return categorical_with_noise(distribution.distribution.logits, noise)
     raise ValueError(f"common-random-number sampling is not supported for {type(distribution).__name__}")
 
 

@@ -186,6 +186,10 @@ class CORE(RiskAwareOnPolicyAlgorithm):
         )
         if _init_setup_model:
             self._setup_model()
+            if self.gate and self.env is not None:
+                # Build the matched-seed environments with the training ones, before learn() (after a load they
+                # are built at the first decision)
+                self._gate_envs(self.gate_profile.n_seeds)
 
     # ------------------------------------------------------------------ setup and persistence
     def _setup_model(self) -> None:
@@ -346,10 +350,13 @@ class CORE(RiskAwareOnPolicyAlgorithm):
         common random numbers the noise stream is drawn anew each decision)."""
         return self.gate_seed_refresh == "promote" and self.gate_deterministic
 
-    def _matched(self, seeds: list[int]) -> MatchedEpisodes:
+    def _gate_envs(self, n: int) -> list[gym.Env]:
         if self._gate_pool is None:
             self._gate_pool = MatchedEnvPool(self._gate_factory())
-        envs = self._gate_pool.get(len(seeds))
+        return self._gate_pool.get(n)
+
+    def _matched(self, seeds: list[int]) -> MatchedEpisodes:
+        envs = self._gate_envs(len(seeds))
         if self.gate_deterministic:
             noise_seed = 0
         else:
@@ -365,6 +372,7 @@ class CORE(RiskAwareOnPolicyAlgorithm):
             obs_normalizer=self._obs_normalizer(),
             uncertainty_clip=self.uncertainty_clip,
             record_trajectories=self._cache_incumbent,
+            uncertainty="offline",
         )
         return episodes
 
