@@ -327,3 +327,26 @@ def test_cached_incumbent_halves_gate_steps_after_a_rollback() -> None:
     assert [r.gate_env_steps for r in recorder.records][:3] == [80, 40, 40]
     assert recorder.records[1].seeds == recorder.records[0].seeds
     assert recorder.records[1].incumbent_mean_return == recorder.records[0].incumbent_mean_return
+
+
+@pytest.mark.parametrize("cvar_lambda, safe", [(3.0, True), (0.0, False)])
+def test_core_cvar_objective_prefers_the_safe_arm_only_when_risk_averse(cvar_lambda: float, safe: bool) -> None:
+    # The gate judges candidates on the mean return, so it is off here: this checks the objective of Eq. 1
+    model = CORE(
+        "MlpPolicy",
+        TinyBandit(),
+        n_steps=64,
+        batch_size=64,
+        n_epochs=4,
+        learning_rate=3e-3,
+        cvar_alpha=0.4,
+        cvar_lambda=cvar_lambda,
+        gate=False,
+        seed=0,
+        target_kl=0.1,
+    )
+    model.learn(1024)
+    with th.no_grad():
+        distribution, _ = model.policy.actor_step(th.zeros((1, 1)), (), th.zeros(1))
+    p_safe = float(distribution.distribution.probs[0, 0])
+    assert p_safe > 0.8 if safe else p_safe < 0.2
