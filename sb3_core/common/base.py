@@ -7,6 +7,7 @@ anything after it (CORE's gate).
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from copy import deepcopy
 from typing import Any, ClassVar, TypeVar
 
@@ -241,6 +242,9 @@ class RiskAwareOnPolicyAlgorithm(OnPolicyAlgorithm):
             n_envs=self.n_envs,
         )
         self._last_rnn_states = self.policy.initial_state(self.n_envs)
+        # Saved with the model; SB3's load() restores it before calling _setup_model
+        if getattr(self, "nonfinite_events", None) is None:
+            self.nonfinite_events = 0
 
     def _excluded_save_params(self) -> list[str]:
         return [*super()._excluded_save_params(), "_last_rnn_states"]
@@ -463,6 +467,39 @@ class RiskAwareOnPolicyAlgorithm(OnPolicyAlgorithm):
         if hasattr(policy, "log_std"):
             logs["train/std"] = float(th.exp(policy.log_std).mean().item())
         return logs
+
+    # ------------------------------------------------------------------ the update, guarded
+    def _critic_phase(self) -> tuple[dict[str, float], float]:
+        """Eq. 1's risk-aware advantages, Eq. 2's critic fit and the per-step uncertainty of the rollout.
+
+        :return: the logs and the mean uncertainty of the rollout (U^wm)
+        """
+        logs = self._compute_risk_advantages()
+        logs.update(self._fit_critic())
+        return logs, self._score_uncertainty()
+
+    def _guarded_update(self, update: Callable[[dict[str, Any]], dict[str, float]]) -> tuple[dict[str, float], bool]:
+        """Run one update; ``update`` gets the actor's state before it (theta_k) and returns its logs.
+
+        A NaN or infinity anywhere in it (``NonFiniteError``) restores actor and critic, parameters and optimiser
+        states, to where they were: nothing non-finite is ever committed. The event is counted and logged.
+
+        :return: the logs and whether the update was rolled back as non-finite
+        """
+        actor_before, critic_before = self.actor_state(), self.critic_state()
+        nonfinite = False
+        try:
+            logs = update(actor_before)
+        except NonFiniteError as error:
+            nonfinite = True
+            self.nonfinite_events += 1
+            self.load_actor_state(actor_before)
+            self.load_critic_state(critic_before)
+            logs = {}
+            if self.verbose >= 1:
+                print(f"{type(self).__name__}: {error}; the update is rolled back")
+        logs["train/nonfinite_events"] = float(self.nonfinite_events)
+        return logs, nonfinite
 
     # ------------------------------------------------------------------ helpers for subclasses
     def _update_learning_rates(self, scale: float = 1.0) -> float:

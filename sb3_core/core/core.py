@@ -15,7 +15,7 @@ from stable_baselines3.common.utils import FloatSchedule
 from stable_baselines3.common.vec_env import VecEnv
 
 from sb3_core.common import gate as gate_math
-from sb3_core.common.base import NonFiniteError, RiskAwareOnPolicyAlgorithm, _require
+from sb3_core.common.base import RiskAwareOnPolicyAlgorithm, _require
 from sb3_core.common.matched import MatchedEnvPool, MatchedEpisodes, run_matched_episodes, trajectory_uncertainty
 from sb3_core.common.policies import RecurrentEnsemblePolicy
 from sb3_core.common.records import GateRecord
@@ -200,7 +200,6 @@ class CORE(RiskAwareOnPolicyAlgorithm):
             self.gate_window = gate_math.GateWindow.from_profile(self.gate_profile)
             self.pivot_scale = 1.0
             self.gate_counts = {"promote": 0, "monitor": 0, "rollback": 0}
-            self.nonfinite_events = 0
             self.gate_iteration = 0
             self.total_gate_env_steps = 0
             seed = 0 if self.seed is None else int(self.seed)
@@ -239,35 +238,23 @@ class CORE(RiskAwareOnPolicyAlgorithm):
         if self._committed_actor is None:
             self._committed_actor = self.actor_state()
 
-        theta_k = self.actor_state()
-        phi_k = self.critic_state()
-        nonfinite = False
-        kl, backtracks, u_rollout = 0.0, 0, float("nan")
-        logs: dict[str, float] = {}
-        try:
-            # Eq. 1: CVaR-weighted advantages over the rollout's trajectory segments
-            logs.update(self._compute_risk_advantages())
-            # Eq. 2: the ensemble critic keeps learning whatever the gate decides
-            logs.update(self._fit_critic())
-            u_rollout = self._score_uncertainty()
+        def candidate_update(theta_k: dict) -> dict[str, float]:
+            # Eq. 1 and Eq. 2: risk-aware advantages; the ensemble critic keeps learning whatever the gate decides
+            logs, u_rollout = self._critic_phase()
             # Eq. 3: candidate = argmax surrogate - beta U, then backtrack into KL(pi* || pi_k) <= epsilon
             reference = self._distribution_params()
             beta = self.uncertainty_coef if self.robust else 0.0
             logs.update(self._clipped_surrogate_update(clip_range, beta, early_stop_kl=epsilon))
             kl, backtracks = self._enforce_trust_region(theta_k, reference, epsilon)
-        except NonFiniteError as error:
-            # Nothing non-finite is ever committed: actor and critic go back to their state before this update
-            nonfinite = True
-            self.nonfinite_events += 1
-            self.load_actor_state(theta_k)
-            self.load_critic_state(phi_k)
-            if self.verbose >= 1:
-                print(f"CORE: {error}; the update is rolled back")
-        logs["train/kl_to_incumbent"] = kl
-        logs["train/trust_region_backtracks"] = float(backtracks)
+            logs.update({"train/kl_to_incumbent": kl, "train/trust_region_backtracks": float(backtracks)})
+            logs["gate/u_rollout"] = u_rollout
+            return logs
+
+        logs, nonfinite = self._guarded_update(candidate_update)
+        kl = logs.get("train/kl_to_incumbent", 0.0)
+        backtracks = int(logs.get("train/trust_region_backtracks", 0))
+        u_rollout = logs.get("gate/u_rollout", float("nan"))
         logs["train/trust_region_epsilon"] = epsilon
-        logs["gate/u_rollout"] = u_rollout
-        logs["gate/nonfinite_events"] = float(self.nonfinite_events)
         for key, value in logs.items():
             self.logger.record(key, value)
         self._n_updates += self.n_epochs

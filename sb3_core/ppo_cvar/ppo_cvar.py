@@ -8,7 +8,7 @@ import torch as th
 from stable_baselines3.common.type_aliases import GymEnv, MaybeCallback, Schedule
 from stable_baselines3.common.utils import FloatSchedule
 
-from sb3_core.common.base import NonFiniteError, RiskAwareOnPolicyAlgorithm, _require
+from sb3_core.common.base import RiskAwareOnPolicyAlgorithm, _require
 from sb3_core.common.policies import RecurrentEnsemblePolicy
 
 SelfPPOCVaR = TypeVar("SelfPPOCVaR", bound="PPOCVaR")
@@ -130,9 +130,6 @@ class PPOCVaR(RiskAwareOnPolicyAlgorithm):
     def _setup_model(self) -> None:
         super()._setup_model()
         self.clip_range = FloatSchedule(self.clip_range)
-        # Saved with the model; SB3's load() restores it before calling _setup_model
-        if getattr(self, "nonfinite_events", None) is None:
-            self.nonfinite_events = 0
 
     def train(self) -> None:
         """One PPO update of the CVaR objective on the rollout just collected."""
@@ -140,24 +137,14 @@ class PPOCVaR(RiskAwareOnPolicyAlgorithm):
         self._update_learning_rates()
         clip_range = self.clip_range(self._current_progress_remaining)  # type: ignore[operator]
 
-        actor_before = self.actor_state()
-        critic_before = self.critic_state()
-        logs: dict[str, float] = {}
-        try:
-            # Eq. 1: CVaR-weighted advantages over the rollout's trajectory segments
-            logs.update(self._compute_risk_advantages())
-            # Eq. 2: value function and ensemble (the ensemble only feeds the diagnostics below)
-            logs.update(self._fit_critic())
-            logs["train/uncertainty"] = self._score_uncertainty()
+        def update(_: dict) -> dict[str, float]:
+            logs, uncertainty = self._critic_phase()
+            # The ensemble only feeds the diagnostics: no uncertainty penalty in PPO-CVaR
+            logs["train/uncertainty"] = uncertainty
             logs.update(self._clipped_surrogate_update(clip_range, beta=0.0, early_stop_kl=self.target_kl))
-        except NonFiniteError as error:
-            # Nothing non-finite is kept: actor and critic go back to their state before this update
-            self.nonfinite_events += 1
-            self.load_actor_state(actor_before)
-            self.load_critic_state(critic_before)
-            if self.verbose >= 1:
-                print(f"PPOCVaR: {error}; the update is rolled back")
-        logs["train/nonfinite_events"] = float(self.nonfinite_events)
+            return logs
+
+        logs, _ = self._guarded_update(update)
         for key, value in logs.items():
             self.logger.record(key, value)
         self._n_updates += self.n_epochs

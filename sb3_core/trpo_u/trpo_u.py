@@ -14,7 +14,7 @@ from stable_baselines3.common.type_aliases import GymEnv, MaybeCallback, Schedul
 from torch import nn
 
 from sb3_core.common import risk
-from sb3_core.common.base import NonFiniteError, RiskAwareOnPolicyAlgorithm, _require
+from sb3_core.common.base import RiskAwareOnPolicyAlgorithm, _require
 from sb3_core.common.buffers import ChunkSamples
 from sb3_core.common.policies import RecurrentEnsemblePolicy
 
@@ -203,37 +203,22 @@ class TRPOU(RiskAwareOnPolicyAlgorithm):
     def n_critic_updates(self, value: int) -> None:
         self.n_epochs = value
 
-    def _setup_model(self) -> None:
-        super()._setup_model()
-        # Saved with the model; SB3's load() restores it before calling _setup_model
-        if getattr(self, "nonfinite_events", None) is None:
-            self.nonfinite_events = 0
-
     # ------------------------------------------------------------------ the iteration
     def train(self) -> None:
         """Critic fit, then one natural-gradient step of the actor on the rollout just collected."""
         self.policy.set_training_mode(True)
         self._update_learning_rates()
-        actor_before = self.actor_state()
-        critic_before = self.critic_state()
-        logs: dict[str, float] = {}
-        try:
-            # Eq. 1: (CVaR-weighted) advantages over the rollout's trajectory segments
-            logs.update(self._compute_risk_advantages())
-            # Eq. 2: value function and ensemble, then the per-step uncertainty u_t of the rollout
-            logs.update(self._fit_critic())
-            logs["train/uncertainty"] = self._score_uncertainty()
+
+        def update(_: dict) -> dict[str, float]:
+            logs, uncertainty = self._critic_phase()
+            logs["train/uncertainty"] = uncertainty
             beta = self.uncertainty_coef if self.robust else 0.0
             logs.update(self._natural_gradient_step(beta))
-        except NonFiniteError as error:
-            # Nothing non-finite is kept: actor and critic go back to their state before this update
-            self.nonfinite_events += 1
-            self.load_actor_state(actor_before)
-            self.load_critic_state(critic_before)
+            return logs
+
+        logs, nonfinite = self._guarded_update(update)
+        if nonfinite:
             logs.update({"train/is_line_search_success": 0.0, "train/kl_divergence_loss": 0.0})
-            if self.verbose >= 1:
-                print(f"TRPOU: {error}; the update is rolled back")
-        logs["train/nonfinite_events"] = float(self.nonfinite_events)
         for key, value in logs.items():
             self.logger.record(key, value)
         if hasattr(self.policy, "log_std"):
