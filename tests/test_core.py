@@ -163,7 +163,9 @@ def test_rollback_leaves_actor_and_optimizer_bit_identical() -> None:
         assert th.equal(before, after)
     assert_optimizer_states_equal(opt, model.policy.optimizer.state_dict())
     # The pivot rule tightened and is bounded
-    assert model.pivot_scale == max(model.pivot_min_scale, 0.5 ** model.gate_counts["rollback"])
+    # One promotion relaxed the scale to its cap of 1; every rollback since multiplied it by pivot_factor
+    expected = max(model.pivot_min_scale, model.pivot_factor ** model.gate_counts["rollback"])
+    assert model.pivot_scale == pytest.approx(expected, rel=1e-12)
 
 
 def test_promote_commits_exactly_the_candidate(monkeypatch: pytest.MonkeyPatch) -> None:
@@ -350,3 +352,27 @@ def test_core_cvar_objective_prefers_the_safe_arm_only_when_risk_averse(cvar_lam
         distribution, _ = model.policy.actor_step(th.zeros((1, 1)), (), th.zeros(1))
     p_safe = float(distribution.distribution.probs[0, 0])
     assert p_safe > 0.8 if safe else p_safe < 0.2
+
+
+def test_pivot_rule_is_bounded_and_relaxes_after_promotions() -> None:
+    model = CORE(
+        "MlpLstmPolicy",
+        PENDULUM,
+        **FAST,
+        gate_horizon=20,
+        pivot_factor=0.5,
+        pivot_min_scale=0.25,
+        pivot_relax=2.0,
+        learning_rate=1e-3,
+        gate_kwargs=dict(n_seeds=2, threshold_rule="anchored", anchor=1e9),
+    )
+    recorder = Recorder()
+    model.learn(4 * 144, callback=recorder)
+    # Rollbacks: 1 -> 0.5 -> 0.25 -> 0.25 (bounded); learning rate and epsilon follow the scale
+    assert [r.pivot_scale for r in recorder.records] == [0.5, 0.25, 0.25, 0.25]
+    assert [r.kl_bound for r in recorder.records] == [model.target_kl * s for s in (1.0, 0.5, 0.25, 0.25)]
+    assert model.logger.name_to_value["train/learning_rate"] == pytest.approx(1e-3 * 0.25)
+    model.gate_profile = get_gate_profile(model.gate_profile, anchor=-1e9)
+    model.learn(2 * 144, callback=recorder, reset_num_timesteps=False)
+    assert [r.decision for r in recorder.records[4:]] == ["promote", "promote"]
+    assert [r.pivot_scale for r in recorder.records[4:]] == [0.5, 1.0]
