@@ -19,7 +19,8 @@ from sb3_core.common.matched import run_matched_episodes, trajectory_uncertainty
 PENDULUM = "Pendulum-v1"
 FAST = dict(n_steps=64, batch_size=64, n_epochs=2, seed=0, policy_kwargs=dict(rnn_hidden_size=16))
 # Short gate episodes keep each decision cheap in tests
-FAST_GATE = dict(gate_horizon=20, gate_kwargs=dict(n_seeds=2))
+# (fresh seeds at every decision, so that each one costs the same: 2 x 2 seeds x 20 steps)
+FAST_GATE = dict(gate_horizon=20, gate_kwargs=dict(n_seeds=2), gate_seed_refresh="always")
 
 
 class Recorder(GateCallback):
@@ -364,6 +365,7 @@ def test_pivot_rule_is_bounded_and_relaxes_after_promotions() -> None:
         pivot_min_scale=0.25,
         pivot_relax=2.0,
         learning_rate=1e-3,
+        gate_seed_refresh="always",
         gate_kwargs=dict(n_seeds=2, threshold_rule="anchored", anchor=1e9),
     )
     recorder = Recorder()

@@ -50,16 +50,20 @@ class CORE(RiskAwareOnPolicyAlgorithm):
     :param gate_every: judge the candidate every K iterations; in between, updates accumulate on a working copy
         and the last committed policy stays the incumbent
     :param gate_deterministic: deterministic gate actions; otherwise common random numbers per seed
-    :param gate_seed_refresh: ``"always"`` draws a new matched set every decision; ``"promote"`` keeps it while
-        the incumbent stays, so the incumbent's side of the pairs is reused from a cache
+    :param gate_seed_refresh: ``"promote"`` (default) keeps the matched set while the incumbent stays, so the
+        incumbent's side of the pairs is reused (its uncertainty re-measured under the current critic) and a
+        decision after a rollback costs half; ``"always"`` draws a new set every decision
     :param gate_counts_budget: gate environment steps count against ``total_timesteps`` (budget parity)
-    :param score_scale: divide paired return deltas by this, or ``"auto"``: by the standard deviation of recent
-        training episode returns, so thresholds and the uncertainty penalty are on a task-free scale
+    :param score_scale: divide paired return deltas by this (default 1: raw returns), or ``"auto"``: by the
+        standard deviation of recent training episode returns. With ``"auto"`` the paper's c_u and c_0 demand
+        an improvement of 1-4% of the return spread per iteration, which stalled learning on the pendulum lane
+        (see README); fit the constants to your task with the calibration tools before relying on them
     :param monitor_mode: ``"keep"`` keeps theta_k on monitor (Algorithm 1); ``"blend"`` moves
         ``blend_coef`` of the way to theta* (the paper's implementation paragraph)
     :param blend_coef: interpolation weight of the blend monitor mode, in (0, 1)
     :param pivot_factor: on rollback, learning rate and epsilon are multiplied by this factor, in (0, 1]
-    :param pivot_min_scale: lower bound of the pivot scale, in (0, 1]
+    :param pivot_min_scale: lower bound of the pivot scale, in (0, 1]; a deep pivot (0.5 per rollback down to
+        1/8) fed a spiral on the pendulum lane: smaller steps, smaller gains, more rollbacks
     :param pivot_relax: on promote, the pivot scale is multiplied by this (>= 1) and capped at 1
     """
 
@@ -98,14 +102,14 @@ class CORE(RiskAwareOnPolicyAlgorithm):
         gate_horizon: int | None = None,
         gate_every: int = 1,
         gate_deterministic: bool = True,
-        gate_seed_refresh: str = "always",
+        gate_seed_refresh: str = "promote",
         gate_counts_budget: bool = True,
-        score_scale: float | str = "auto",
+        score_scale: float | str = 1.0,
         monitor_mode: str = "keep",
         blend_coef: float = 0.5,
-        pivot_factor: float = 0.5,
-        pivot_min_scale: float = 0.125,
-        pivot_relax: float = 2.0,
+        pivot_factor: float = 0.8,
+        pivot_min_scale: float = 0.5,
+        pivot_relax: float = 1.25,
         stats_window_size: int = 100,
         tensorboard_log: str | None = None,
         policy_kwargs: dict[str, Any] | None = None,
