@@ -44,6 +44,10 @@ def main() -> None:
     common = dict(n_steps=n_steps, batch_size=256, n_epochs=10, seed=args.seed, verbose=0)
     methods = {
         "CORE": lambda env: CORE("MlpLstmPolicy", env, policy_kwargs=dict(lstm_hidden_size=64), **common),
+        # The same without the gate: training steps only (gate steps are cheaper than training steps)
+        "CORE no gate": lambda env: CORE(
+            "MlpLstmPolicy", env, gate=False, policy_kwargs=dict(lstm_hidden_size=64), **common
+        ),
         "RecurrentPPO": lambda env: RecurrentPPO(
             "MlpLstmPolicy", env, policy_kwargs=dict(lstm_hidden_size=64), **common
         ),
@@ -77,6 +81,8 @@ def main() -> None:
     core, rppo, ppo = (np.array(rates[k]) for k in ("CORE", "RecurrentPPO", "PPO"))
     print(f"CORE / RecurrentPPO = {np.median(core / rppo):.2f} (goal >= 5)")
     print(f"CORE / PPO          = {np.median(core / ppo):.2f} (goal >= 0.6)")
+    no_gate = np.array(rates["CORE no gate"])
+    print(f"CORE no gate / RecurrentPPO = {np.median(no_gate / rppo):.2f}, / PPO = {np.median(no_gate / ppo):.2f}")
 
 
 if __name__ == "__main__":
