@@ -18,6 +18,7 @@ from stable_baselines3.common.callbacks import CheckpointCallback, EvalCallback
 from stable_baselines3.common.env_util import make_vec_env
 from stable_baselines3.common.evaluation import evaluate_policy
 from stable_baselines3.common.vec_env import DummyVecEnv, SubprocVecEnv, VecNormalize
+from toy_envs import TwoArmedBandit, safe_arm_probability
 
 from sb3_core import CORE, TRPOU, PPOCVaR
 from sb3_core.common.base import RiskAwareOnPolicyAlgorithm
@@ -62,24 +63,6 @@ def all_params(model: RiskAwareOnPolicyAlgorithm) -> list[th.Tensor]:
 def assert_same(a: list[th.Tensor], b: list[th.Tensor]) -> None:
     assert len(a) == len(b)
     assert all(th.equal(x, y) for x, y in zip(a, b, strict=True))
-
-
-class TwoArmedBandit(gym.Env):
-    """One-step bandit. Arm 0: reward 1. Arm 1: +4 with probability 0.6, -2 otherwise.
-
-    Mean: arm 1 (1.6) beats arm 0 (1.0). CVaR_0.4: arm 0 (1.0) beats arm 1 (-2.0).
-    """
-
-    observation_space = spaces.Box(-1.0, 1.0, (1,), np.float32)
-    action_space = spaces.Discrete(2)
-
-    def reset(self, *, seed: int | None = None, options: dict | None = None) -> tuple[np.ndarray, dict]:
-        super().reset(seed=seed)
-        return np.zeros(1, np.float32), {}
-
-    def step(self, action: Any) -> tuple[np.ndarray, float, bool, bool, dict]:
-        reward = 1.0 if int(action) == 0 else (4.0 if self.np_random.random() < 0.6 else -2.0)
-        return np.zeros(1, np.float32), reward, True, False, {}
 
 
 class DictObservation(gym.ObservationWrapper):
@@ -363,12 +346,6 @@ def test_trpou_does_not_touch_the_actor_optimizer() -> None:
 
 
 # ---------------------------------------------------------------------- PPO-CVaR
-def safe_arm_probability(model: PPOCVaR) -> float:
-    with th.no_grad():
-        distribution, _ = model.policy.actor_step(th.zeros((1, 1)), (), th.zeros(1))
-    return float(distribution.distribution.probs[0, 0])
-
-
 @pytest.mark.parametrize("seed", [0, 1])
 @pytest.mark.parametrize("cvar_lambda, safe", [(3.0, True), (0.0, False)])
 def test_ppo_cvar_prefers_the_safe_arm_only_when_risk_averse(cvar_lambda: float, safe: bool, seed: int) -> None:

@@ -10,6 +10,7 @@ import numpy as np
 import pytest
 import torch as th
 from gymnasium import spaces
+from toy_envs import TwoArmedBandit, safe_arm_probability
 
 from sb3_core import CORE, GateCallback, GateLogCallback, StopOnRollbacksCallback
 from sb3_core.common.callbacks import read_gate_log
@@ -50,24 +51,6 @@ def assert_optimizer_states_equal(a: dict, b: dict) -> None:
                 assert th.equal(value, other), name
             else:
                 assert value == other
-
-
-class TinyBandit(gym.Env):
-    """One-step two-armed bandit. Arm 0: reward 1. Arm 1: +4 with probability 0.6, -2 otherwise.
-
-    Mean: arm 1 (1.6) beats arm 0 (1.0). CVaR_0.4: arm 0 (1.0) beats arm 1 (-2.0).
-    """
-
-    observation_space = spaces.Box(-1.0, 1.0, (1,), np.float32)
-    action_space = spaces.Discrete(2)
-
-    def reset(self, *, seed=None, options=None):
-        super().reset(seed=seed)
-        return np.zeros(1, np.float32), {}
-
-    def step(self, action):
-        reward = 1.0 if int(action) == 0 else (4.0 if self.np_random.random() < 0.6 else -2.0)
-        return np.zeros(1, np.float32), reward, True, False, {}
 
 
 @pytest.mark.parametrize("policy", ["MlpLstmPolicy", "MlpGruPolicy", "MlpPolicy"])
@@ -337,7 +320,7 @@ def test_core_cvar_objective_prefers_the_safe_arm_only_when_risk_averse(cvar_lam
     # The gate judges candidates on the mean return, so it is off here: this checks the objective of Eq. 1
     model = CORE(
         "MlpPolicy",
-        TinyBandit(),
+        TwoArmedBandit(),
         n_steps=64,
         batch_size=64,
         n_epochs=4,
@@ -349,9 +332,7 @@ def test_core_cvar_objective_prefers_the_safe_arm_only_when_risk_averse(cvar_lam
         target_kl=0.1,
     )
     model.learn(1024)
-    with th.no_grad():
-        distribution, _ = model.policy.actor_step(th.zeros((1, 1)), (), th.zeros(1))
-    p_safe = float(distribution.distribution.probs[0, 0])
+    p_safe = safe_arm_probability(model)
     assert p_safe > 0.8 if safe else p_safe < 0.2
 
 

@@ -50,13 +50,27 @@ class _ChunkStorageMixin:
     # provided by the concrete buffers below
     _chunked_observations: Callable[[int], np.ndarray | dict[str, np.ndarray]]
 
-    def _init_chunk_storage(self, state_shape: tuple[int, int, int], n_state_tensors: int, n_heads: int) -> None:
-        # state_shape: (n_layers, n_envs, hidden); empty for a feed-forward policy
+    def __init__(
+        self,
+        buffer_size: int,
+        observation_space: spaces.Space,
+        action_space: spaces.Space,
+        state_shape: tuple[int, int, int],
+        n_state_tensors: int,
+        n_heads: int,
+        device: th.device | str = "auto",
+        gae_lambda: float = 1,
+        gamma: float = 0.99,
+        n_envs: int = 1,
+    ) -> None:
+        # state_shape: (n_layers, n_envs, hidden); (0, n_envs, 0) for a feed-forward policy
         self.state_shape = state_shape
         self.n_state_tensors = n_state_tensors
         self.n_heads = n_heads
+        super().__init__(buffer_size, observation_space, action_space, device, gae_lambda, gamma, n_envs)  # type: ignore[call-arg]
 
-    def _reset_chunk_storage(self) -> None:
+    def reset(self) -> None:
+        super().reset()  # type: ignore[misc]
         n_layers, n_envs, hidden = self.state_shape
         shape = (self.buffer_size, self.n_state_tensors, n_layers, n_envs, hidden)
         self.pi_states = np.zeros(shape, dtype=np.float32)
@@ -156,52 +170,12 @@ class ChunkedRolloutBuffer(_ChunkStorageMixin, RolloutBuffer):
     :param n_heads: number of ensemble heads (for the bootstrap weights)
     """
 
-    def __init__(
-        self,
-        buffer_size: int,
-        observation_space: spaces.Space,
-        action_space: spaces.Space,
-        state_shape: tuple[int, int, int],
-        n_state_tensors: int,
-        n_heads: int,
-        device: th.device | str = "auto",
-        gae_lambda: float = 1,
-        gamma: float = 0.99,
-        n_envs: int = 1,
-    ) -> None:
-        self._init_chunk_storage(state_shape, n_state_tensors, n_heads)
-        super().__init__(buffer_size, observation_space, action_space, device, gae_lambda, gamma, n_envs)
-
-    def reset(self) -> None:
-        super().reset()
-        self._reset_chunk_storage()
-
     def _chunked_observations(self, chunk_len: int) -> np.ndarray:
         return to_chunks(self.observations, chunk_len)
 
 
 class ChunkedDictRolloutBuffer(_ChunkStorageMixin, DictRolloutBuffer):
     """Dict-observation twin of :class:`ChunkedRolloutBuffer`."""
-
-    def __init__(
-        self,
-        buffer_size: int,
-        observation_space: spaces.Dict,
-        action_space: spaces.Space,
-        state_shape: tuple[int, int, int],
-        n_state_tensors: int,
-        n_heads: int,
-        device: th.device | str = "auto",
-        gae_lambda: float = 1,
-        gamma: float = 0.99,
-        n_envs: int = 1,
-    ) -> None:
-        self._init_chunk_storage(state_shape, n_state_tensors, n_heads)
-        super().__init__(buffer_size, observation_space, action_space, device, gae_lambda, gamma, n_envs)
-
-    def reset(self) -> None:
-        super().reset()
-        self._reset_chunk_storage()
 
     def _chunked_observations(self, chunk_len: int) -> dict[str, np.ndarray]:
         return {k: to_chunks(v, chunk_len) for k, v in self.observations.items()}  # type: ignore[union-attr]

@@ -1,19 +1,3 @@
-from sb3_core.ppo_cvar.policies import (
-    MlpGruPolicy,
-    MlpLstmPolicy,
-    MlpPolicy,
-    MultiInputGruPolicy,
-    MultiInputLstmPolicy,
-    MultiInputPolicy,
-)
 from sb3_core.ppo_cvar.ppo_cvar import PPOCVaR
 
-__all__ = [
-    "PPOCVaR",
-    "MlpGruPolicy",
-    "MlpLstmPolicy",
-    "MlpPolicy",
-    "MultiInputGruPolicy",
-    "MultiInputLstmPolicy",
-    "MultiInputPolicy",
-]
+__all__ = ["PPOCVaR"]

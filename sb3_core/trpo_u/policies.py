@@ -1,24 +1,4 @@
-"""Policy aliases of TRPO-U: the same family as CORE's.
+"""Policy aliases of TRPO-U: CORE's policy family (see :mod:`sb3_core.core.policies`)."""
 
-``MlpLstmPolicy`` (LSTM history encoder), ``MlpGruPolicy`` (the paper's encoder: GRU, 2 layers, hidden 128,
-heads 2x256), ``MlpPolicy`` (feed-forward: the no-history ablation) and their ``MultiInput`` twins for Dict
-observations. All are :class:`RecurrentEnsemblePolicy` with different defaults (``TRPOU.alias_policy_kwargs``).
-"""
-
-from sb3_core.common.policies import MultiInputRecurrentEnsemblePolicy, RecurrentEnsemblePolicy
-
-MlpLstmPolicy = RecurrentEnsemblePolicy
-MlpGruPolicy = RecurrentEnsemblePolicy
-MlpPolicy = RecurrentEnsemblePolicy
-MultiInputLstmPolicy = MultiInputRecurrentEnsemblePolicy
-MultiInputGruPolicy = MultiInputRecurrentEnsemblePolicy
-MultiInputPolicy = MultiInputRecurrentEnsemblePolicy
-
-__all__ = [
-    "MlpGruPolicy",
-    "MlpLstmPolicy",
-    "MlpPolicy",
-    "MultiInputGruPolicy",
-    "MultiInputLstmPolicy",
-    "MultiInputPolicy",
-]
+from sb3_core.core.policies import *  # noqa: F403
+from sb3_core.core.policies import __all__  # noqa: F401
