@@ -22,7 +22,7 @@ from typing import Any
 import numpy as np
 
 ENV_ID = "sb3_core/PendulumNoVel-Shift-v0"
-METHODS = ("CORE", "CORE-nogate", "RecurrentPPO", "PPOCVaR", "TRPOU", "PPO")
+METHODS = ("CORE", "CORE-nogate", "RecurrentPPO", "PPOCVaR", "TRPOU", "PPO", "CORE-paper")
 
 
 def hyperparameters(method: str) -> dict[str, Any]:
@@ -39,6 +39,9 @@ def hyperparameters(method: str) -> dict[str, Any]:
         return dict(n_steps=256, batch_size=256, gamma=0.9, learning_rate=1e-3, policy_kwargs=recurrent)
     if method == "CORE-nogate":
         return dict(**ppo_like, gate=False, policy_kwargs=recurrent)
+    if method == "CORE-paper":
+        # The paper's gate constants and adaptive thresholds (Eqs. 8-9), otherwise CORE's defaults
+        return dict(**ppo_like, gate_profile="paper", policy_kwargs=recurrent)
     return dict(**ppo_like, policy_kwargs=recurrent)
 
 
@@ -49,7 +52,7 @@ def build(method: str, env: Any, seed: int) -> Any:
     from sb3_core import CORE
 
     kwargs = hyperparameters(method)
-    if method in ("CORE", "CORE-nogate"):
+    if method.startswith("CORE"):
         return CORE("MlpLstmPolicy", env, seed=seed, **kwargs)
     if method == "RecurrentPPO":
         return RecurrentPPO("MlpLstmPolicy", env, seed=seed, **kwargs)
