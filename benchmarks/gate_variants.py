@@ -4,7 +4,7 @@ Each variant spells out every gate setting it depends on (so it does not drift w
 (variant, seed): train for ``--budget`` env steps (gate steps included), evaluate on 10 held-out matched seeds
 (deterministic), print one JSON line: final mean and worst return, decisions, gate steps. Then a summary.
 
-    python benchmarks/gate_variants.py --seeds 1 2 --budget 100000 --workers 2 --out benchmarks/results/gate_variants.jsonl
+    python benchmarks/gate_variants.py --seeds 1 2 --budget 100000 --workers 2
 """
 
 from __future__ import annotations
