@@ -359,3 +359,15 @@ def test_pivot_rule_is_bounded_and_relaxes_after_promotions() -> None:
     model.learn(2 * 144, callback=recorder, reset_num_timesteps=False)
     assert [r.decision for r in recorder.records[4:]] == ["promote", "promote"]
     assert [r.pivot_scale for r in recorder.records[4:]] == [0.5, 1.0]
+
+
+def test_every_gate_decision_reaches_tensorboard(tmp_path) -> None:
+    event_accumulator = pytest.importorskip("tensorboard.backend.event_processing.event_accumulator")
+    model = CORE("MlpLstmPolicy", PENDULUM, **FAST, **FAST_GATE, tensorboard_log=str(tmp_path))
+    model.learn(3 * 144)
+    (run,) = [p for p in tmp_path.iterdir() if p.is_dir()]
+    events = event_accumulator.EventAccumulator(str(run))
+    events.Reload()
+    assert len(events.Scalars("gate/observed_score")) == 3 == sum(model.gate_counts.values())
+    for tag in ("gate/tau_yellow", "gate/tau_green", "gate/promotion_rate", "gate/total_env_steps"):
+        assert len(events.Scalars(tag)) == 3

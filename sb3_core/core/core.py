@@ -581,6 +581,9 @@ class CORE(RiskAwareOnPolicyAlgorithm):
             if self._committed_actor is not None and self.gate_every > 1:
                 # Training ends on the committed policy, never on an unjudged working copy
                 self.load_actor_state(self._committed_actor)
+            if log_interval is not None and self.logger.name_to_value:
+                # SB3 writes an iteration's train/ and gate/ records at the next iteration: flush the last one
+                self.logger.dump(step=self.num_timesteps)
 
     def close_gate_envs(self) -> None:
         if self._gate_pool is not None:
