@@ -388,3 +388,10 @@ def test_baselines_accept_dummy_vec_env_with_several_envs() -> None:
         model = algo("MlpGruPolicy", DummyVecEnv([lambda: gym.make(CARTPOLE)] * 3), **fast_kwargs(algo))
         model.learn(3 * 64)
         assert model.num_timesteps == 3 * 64
+
+
+def test_trpo_u_load_takes_new_critic_updates(tmp_path) -> None:
+    model = TRPOU("MlpLstmPolicy", PENDULUM, **fast_kwargs(TRPOU))
+    model.save(tmp_path / "trpo.zip")
+    loaded = TRPOU.load(tmp_path / "trpo.zip", n_critic_updates=3)
+    assert loaded.n_critic_updates == 3 and loaded.n_epochs == 3

@@ -371,3 +371,17 @@ def test_every_gate_decision_reaches_tensorboard(tmp_path) -> None:
     assert len(events.Scalars("gate/observed_score")) == 3 == sum(model.gate_counts.values())
     for tag in ("gate/tau_yellow", "gate/tau_green", "gate/promotion_rate", "gate/total_env_steps"):
         assert len(events.Scalars(tag)) == 3
+
+
+def test_load_with_another_gate_profile(tmp_path) -> None:
+    model = CORE("MlpLstmPolicy", PENDULUM, **FAST, **FAST_GATE)
+    model.learn(3 * 144)
+    model.save(tmp_path / "core.zip")
+    loaded = CORE.load(
+        tmp_path / "core.zip", env=gym.make(PENDULUM), gate_profile="paper", gate_kwargs=dict(window=2, warmup=1)
+    )
+    assert loaded.gate_profile.name == "paper" and loaded.gate_profile.window == 2
+    assert loaded.gate_window.values() == model.gate_window.values()[-2:]
+    recorder = Recorder()
+    loaded.learn(144, callback=recorder, reset_num_timesteps=False)
+    assert recorder.records[0].profile == "paper" and recorder.records[0].n_pairs == 8

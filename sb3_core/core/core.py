@@ -199,8 +199,12 @@ class CORE(RiskAwareOnPolicyAlgorithm):
     def _setup_model(self) -> None:
         super()._setup_model()
         self.clip_range = FloatSchedule(self.clip_range)
+        # load(path, gate_profile=..., gate_kwargs=...) sets the raw values: derive the profile again
+        self.gate_profile = gate_math.get_gate_profile(self.gate_profile, **self.gate_kwargs)
         # Gate state is saved with the model; SB3's load() restores it before calling _setup_model
-        if getattr(self, "gate_window", None) is None:
+        if getattr(self, "gate_window", None) is not None:
+            self._adapt_gate_state_to_profile()
+        else:
             self.gate_window = gate_math.GateWindow.from_profile(self.gate_profile)
             self.pivot_scale = 1.0
             self.gate_counts = {"promote": 0, "monitor": 0, "rollback": 0}
@@ -217,6 +221,18 @@ class CORE(RiskAwareOnPolicyAlgorithm):
         self._gate_pool: MatchedEnvPool | None = None
         self._callback_root: BaseCallback | None = None
         self._stop_requested = False
+
+    def _adapt_gate_state_to_profile(self) -> None:
+        """After a load with another profile: a window of the new length (most recent scores kept), and a fresh
+        matched set if the number of seeds changed."""
+        if self.gate_window.maxlen != self.gate_profile.window:
+            window = gate_math.GateWindow.from_profile(self.gate_profile)
+            for score in self.gate_window.values():
+                window.push(score)
+            self.gate_window = window
+        if self._gate_seeds is not None and len(self._gate_seeds) != self.gate_profile.n_seeds:
+            self._gate_seeds = None
+            self._incumbent_cache = None
 
     def _excluded_save_params(self) -> list[str]:
         return [*super()._excluded_save_params(), "_gate_pool", "_callback_root"]

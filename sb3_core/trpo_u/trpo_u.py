@@ -191,17 +191,15 @@ class TRPOU(RiskAwareOnPolicyAlgorithm):
             device=device,
             _init_setup_model=False,
         )
+        self.n_critic_updates = n_critic_updates
         if _init_setup_model:
             self._setup_model()
 
-    @property
-    def n_critic_updates(self) -> int:
-        """Epochs of critic updates per policy update (the base class's ``n_epochs``)."""
-        return self.n_epochs
-
-    @n_critic_updates.setter
-    def n_critic_updates(self, value: int) -> None:
-        self.n_epochs = value
+    def _setup_model(self) -> None:
+        # n_critic_updates is TRPO's name for the base class's n_epochs; a plain attribute, so that
+        # load(path, n_critic_updates=...) takes effect
+        self.n_epochs = self.n_critic_updates
+        super()._setup_model()
 
     # ------------------------------------------------------------------ the iteration
     def train(self) -> None:
