@@ -1,0 +1,142 @@
+# RL-Zoo hyperparameters of CORE (sb3_core.CORE), read by `sb3-core-zoo train --algo core` when no --conf-file
+# is given. One entry per sb3_core id; entries share a block through YAML anchors (&name) and aliases (*name).
+# Every key is a CORE constructor parameter or a zoo key (n_timesteps, n_envs, normalize, normalize_kwargs,
+# env_wrapper, vec_env_wrapper, frame_stack, callback, monitor_kwargs, env_kwargs); anything else fails fast.
+# Gate settings: gate, gate_profile ('default' | 'paper'), gate_kwargs (GateProfile fields, a YAML mapping such
+# as {n_seeds: 8, threshold_rule: adaptive, q: 0.9} or a "dict(...)" string like policy_kwargs), gate_every,
+# gate_horizon, gate_seed_refresh, gate_deterministic, gate_counts_budget, monitor_mode, blend_coef, pivot_*.
+# Override one value on the command line: --hyperparams gate_every:2 gate_kwargs:"dict(n_seeds=8)".
+
+# Fast lane: Pendulum-v1 observing (cos, sin) only; 200-step episodes.
+sb3_core/PendulumNoVel-v0: &pendulum
+  # gate: 4 matched seeds x 2 policies x 200 steps per decision, counted in n_timesteps
+  n_timesteps: !!float 1e5
+  policy: 'MlpLstmPolicy'
+  n_envs: 4
+  n_steps: 256
+  batch_size: 256
+  gamma: 0.9
+  gae_lambda: 0.95
+  learning_rate: !!float 1e-3
+  n_epochs: 10
+  clip_range: 0.2
+  target_kl: 0.02
+  chunk_len: 8
+  cvar_alpha: 0.4
+  cvar_lambda: 0.95
+  uncertainty_coef: 0.05
+  gate_profile: 'default'
+  gate_kwargs: {n_seeds: 4, threshold_rule: anchored, z_yellow: 1.0, z_green: 0.0}
+  gate_every: 1
+  gate_seed_refresh: 'always'
+  monitor_mode: 'keep'
+  policy_kwargs: "dict(lstm_hidden_size=64, net_arch=dict(pi=[64], vf=[64]))"
+sb3_core/PendulumNoVel-Shift-v0: *pendulum
+sb3_core/PendulumNoVel-Shift-Mild-v0: *pendulum
+sb3_core/PendulumNoVel-Shift-Severe-v0: *pendulum
+sb3_core/PendulumNoVel-Shift-CoShift-v0: *pendulum
+
+# Fast lane: CartPole-v1 observing (x, theta) only; 500-step episodes.
+sb3_core/CartPoleNoVel-v0: &cartpole
+  # gate episodes capped at 200 steps (full episodes are 500) to bound the gate's env steps
+  n_timesteps: !!float 1e5
+  policy: 'MlpLstmPolicy'
+  n_envs: 4
+  n_steps: 128
+  batch_size: 256
+  gamma: 0.98
+  gae_lambda: 0.95
+  learning_rate: !!float 1e-3
+  n_epochs: 10
+  clip_range: 0.2
+  target_kl: 0.02
+  chunk_len: 8
+  cvar_alpha: 0.4
+  cvar_lambda: 0.95
+  uncertainty_coef: 0.05
+  gate_profile: 'default'
+  gate_kwargs: {n_seeds: 4, threshold_rule: anchored, z_yellow: 1.0, z_green: 0.0}
+  gate_every: 1
+  gate_horizon: 200
+  gate_seed_refresh: 'always'
+  monitor_mode: 'keep'
+  policy_kwargs: "dict(lstm_hidden_size=64, net_arch=dict(pi=[64], vf=[64]))"
+sb3_core/CartPoleNoVel-Shift-v0: *cartpole
+sb3_core/CartPoleNoVel-Shift-Mild-v0: *cartpole
+sb3_core/CartPoleNoVel-Shift-Severe-v0: *cartpole
+sb3_core/CartPoleNoVel-Shift-CoShift-v0: *cartpole
+
+# MetaWorld v3 tasks (500-step episodes), nominal and shifted; the same block for the ten tasks.
+sb3_core/MetaWorld-reach-v3-Nominal-v0: &metaworld
+  # MlpGruPolicy: the paper's 2 x 128 GRU with 2 x 256 heads; gate episodes capped at 200 steps
+  n_timesteps: !!float 1e6
+  policy: 'MlpGruPolicy'
+  n_envs: 4
+  n_steps: 512
+  batch_size: 256
+  gamma: 0.99
+  gae_lambda: 0.95
+  learning_rate: !!float 3e-4
+  normalize: true
+  n_epochs: 10
+  clip_range: 0.2
+  target_kl: 0.02
+  chunk_len: 8
+  cvar_alpha: 0.4
+  cvar_lambda: 0.95
+  uncertainty_coef: 0.05
+  gate_profile: 'default'
+  gate_kwargs: {n_seeds: 4, threshold_rule: anchored, z_yellow: 1.0, z_green: 0.0}
+  gate_every: 1
+  gate_horizon: 200
+  gate_seed_refresh: 'always'
+  monitor_mode: 'keep'
+sb3_core/MetaWorld-reach-v3-Shift-v0: *metaworld
+sb3_core/MetaWorld-reach-v3-Shift-Mild-v0: *metaworld
+sb3_core/MetaWorld-reach-v3-Shift-Severe-v0: *metaworld
+sb3_core/MetaWorld-reach-v3-Shift-CoShift-v0: *metaworld
+sb3_core/MetaWorld-push-v3-Nominal-v0: *metaworld
+sb3_core/MetaWorld-push-v3-Shift-v0: *metaworld
+sb3_core/MetaWorld-push-v3-Shift-Mild-v0: *metaworld
+sb3_core/MetaWorld-push-v3-Shift-Severe-v0: *metaworld
+sb3_core/MetaWorld-push-v3-Shift-CoShift-v0: *metaworld
+sb3_core/MetaWorld-button-press-v3-Nominal-v0: *metaworld
+sb3_core/MetaWorld-button-press-v3-Shift-v0: *metaworld
+sb3_core/MetaWorld-button-press-v3-Shift-Mild-v0: *metaworld
+sb3_core/MetaWorld-button-press-v3-Shift-Severe-v0: *metaworld
+sb3_core/MetaWorld-button-press-v3-Shift-CoShift-v0: *metaworld
+sb3_core/MetaWorld-button-press-topdown-v3-Nominal-v0: *metaworld
+sb3_core/MetaWorld-button-press-topdown-v3-Shift-v0: *metaworld
+sb3_core/MetaWorld-button-press-topdown-v3-Shift-Mild-v0: *metaworld
+sb3_core/MetaWorld-button-press-topdown-v3-Shift-Severe-v0: *metaworld
+sb3_core/MetaWorld-button-press-topdown-v3-Shift-CoShift-v0: *metaworld
+sb3_core/MetaWorld-faucet-open-v3-Nominal-v0: *metaworld
+sb3_core/MetaWorld-faucet-open-v3-Shift-v0: *metaworld
+sb3_core/MetaWorld-faucet-open-v3-Shift-Mild-v0: *metaworld
+sb3_core/MetaWorld-faucet-open-v3-Shift-Severe-v0: *metaworld
+sb3_core/MetaWorld-faucet-open-v3-Shift-CoShift-v0: *metaworld
+sb3_core/MetaWorld-hammer-v3-Nominal-v0: *metaworld
+sb3_core/MetaWorld-hammer-v3-Shift-v0: *metaworld
+sb3_core/MetaWorld-hammer-v3-Shift-Mild-v0: *metaworld
+sb3_core/MetaWorld-hammer-v3-Shift-Severe-v0: *metaworld
+sb3_core/MetaWorld-hammer-v3-Shift-CoShift-v0: *metaworld
+sb3_core/MetaWorld-pick-place-v3-Nominal-v0: *metaworld
+sb3_core/MetaWorld-pick-place-v3-Shift-v0: *metaworld
+sb3_core/MetaWorld-pick-place-v3-Shift-Mild-v0: *metaworld
+sb3_core/MetaWorld-pick-place-v3-Shift-Severe-v0: *metaworld
+sb3_core/MetaWorld-pick-place-v3-Shift-CoShift-v0: *metaworld
+sb3_core/MetaWorld-soccer-v3-Nominal-v0: *metaworld
+sb3_core/MetaWorld-soccer-v3-Shift-v0: *metaworld
+sb3_core/MetaWorld-soccer-v3-Shift-Mild-v0: *metaworld
+sb3_core/MetaWorld-soccer-v3-Shift-Severe-v0: *metaworld
+sb3_core/MetaWorld-soccer-v3-Shift-CoShift-v0: *metaworld
+sb3_core/MetaWorld-peg-insert-side-v3-Nominal-v0: *metaworld
+sb3_core/MetaWorld-peg-insert-side-v3-Shift-v0: *metaworld
+sb3_core/MetaWorld-peg-insert-side-v3-Shift-Mild-v0: *metaworld
+sb3_core/MetaWorld-peg-insert-side-v3-Shift-Severe-v0: *metaworld
+sb3_core/MetaWorld-peg-insert-side-v3-Shift-CoShift-v0: *metaworld
+sb3_core/MetaWorld-push-wall-v3-Nominal-v0: *metaworld
+sb3_core/MetaWorld-push-wall-v3-Shift-v0: *metaworld
+sb3_core/MetaWorld-push-wall-v3-Shift-Mild-v0: *metaworld
+sb3_core/MetaWorld-push-wall-v3-Shift-Severe-v0: *metaworld
+sb3_core/MetaWorld-push-wall-v3-Shift-CoShift-v0: *metaworld

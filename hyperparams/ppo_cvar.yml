@@ -1,0 +1,111 @@
+# RL-Zoo hyperparameters of PPO-CVaR (sb3_core.PPOCVaR), read by `sb3-core-zoo train --algo ppo_cvar` when no
+# --conf-file is given. Same layout as core.yml; PPO-CVaR has no gate and no uncertainty penalty.
+
+# Fast lane: Pendulum-v1 observing (cos, sin) only; 200-step episodes.
+sb3_core/PendulumNoVel-v0: &pendulum
+  n_timesteps: !!float 1e5
+  policy: 'MlpLstmPolicy'
+  n_envs: 4
+  n_steps: 256
+  batch_size: 256
+  gamma: 0.9
+  gae_lambda: 0.95
+  learning_rate: !!float 1e-3
+  n_epochs: 10
+  clip_range: 0.2
+  chunk_len: 8
+  cvar_alpha: 0.4
+  cvar_lambda: 0.95
+  policy_kwargs: "dict(lstm_hidden_size=64, net_arch=dict(pi=[64], vf=[64]))"
+sb3_core/PendulumNoVel-Shift-v0: *pendulum
+sb3_core/PendulumNoVel-Shift-Mild-v0: *pendulum
+sb3_core/PendulumNoVel-Shift-Severe-v0: *pendulum
+sb3_core/PendulumNoVel-Shift-CoShift-v0: *pendulum
+
+# Fast lane: CartPole-v1 observing (x, theta) only; 500-step episodes.
+sb3_core/CartPoleNoVel-v0: &cartpole
+  n_timesteps: !!float 1e5
+  policy: 'MlpLstmPolicy'
+  n_envs: 4
+  n_steps: 128
+  batch_size: 256
+  gamma: 0.98
+  gae_lambda: 0.95
+  learning_rate: !!float 1e-3
+  n_epochs: 10
+  clip_range: 0.2
+  chunk_len: 8
+  cvar_alpha: 0.4
+  cvar_lambda: 0.95
+  policy_kwargs: "dict(lstm_hidden_size=64, net_arch=dict(pi=[64], vf=[64]))"
+sb3_core/CartPoleNoVel-Shift-v0: *cartpole
+sb3_core/CartPoleNoVel-Shift-Mild-v0: *cartpole
+sb3_core/CartPoleNoVel-Shift-Severe-v0: *cartpole
+sb3_core/CartPoleNoVel-Shift-CoShift-v0: *cartpole
+
+# MetaWorld v3 tasks (500-step episodes), nominal and shifted; the same block for the ten tasks.
+sb3_core/MetaWorld-reach-v3-Nominal-v0: &metaworld
+  # MlpGruPolicy: the paper's 2 x 128 GRU with 2 x 256 heads
+  n_timesteps: !!float 1e6
+  policy: 'MlpGruPolicy'
+  n_envs: 4
+  n_steps: 512
+  batch_size: 256
+  gamma: 0.99
+  gae_lambda: 0.95
+  learning_rate: !!float 3e-4
+  normalize: true
+  n_epochs: 10
+  clip_range: 0.2
+  chunk_len: 8
+  cvar_alpha: 0.4
+  cvar_lambda: 0.95
+sb3_core/MetaWorld-reach-v3-Shift-v0: *metaworld
+sb3_core/MetaWorld-reach-v3-Shift-Mild-v0: *metaworld
+sb3_core/MetaWorld-reach-v3-Shift-Severe-v0: *metaworld
+sb3_core/MetaWorld-reach-v3-Shift-CoShift-v0: *metaworld
+sb3_core/MetaWorld-push-v3-Nominal-v0: *metaworld
+sb3_core/MetaWorld-push-v3-Shift-v0: *metaworld
+sb3_core/MetaWorld-push-v3-Shift-Mild-v0: *metaworld
+sb3_core/MetaWorld-push-v3-Shift-Severe-v0: *metaworld
+sb3_core/MetaWorld-push-v3-Shift-CoShift-v0: *metaworld
+sb3_core/MetaWorld-button-press-v3-Nominal-v0: *metaworld
+sb3_core/MetaWorld-button-press-v3-Shift-v0: *metaworld
+sb3_core/MetaWorld-button-press-v3-Shift-Mild-v0: *metaworld
+sb3_core/MetaWorld-button-press-v3-Shift-Severe-v0: *metaworld
+sb3_core/MetaWorld-button-press-v3-Shift-CoShift-v0: *metaworld
+sb3_core/MetaWorld-button-press-topdown-v3-Nominal-v0: *metaworld
+sb3_core/MetaWorld-button-press-topdown-v3-Shift-v0: *metaworld
+sb3_core/MetaWorld-button-press-topdown-v3-Shift-Mild-v0: *metaworld
+sb3_core/MetaWorld-button-press-topdown-v3-Shift-Severe-v0: *metaworld
+sb3_core/MetaWorld-button-press-topdown-v3-Shift-CoShift-v0: *metaworld
+sb3_core/MetaWorld-faucet-open-v3-Nominal-v0: *metaworld
+sb3_core/MetaWorld-faucet-open-v3-Shift-v0: *metaworld
+sb3_core/MetaWorld-faucet-open-v3-Shift-Mild-v0: *metaworld
+sb3_core/MetaWorld-faucet-open-v3-Shift-Severe-v0: *metaworld
+sb3_core/MetaWorld-faucet-open-v3-Shift-CoShift-v0: *metaworld
+sb3_core/MetaWorld-hammer-v3-Nominal-v0: *metaworld
+sb3_core/MetaWorld-hammer-v3-Shift-v0: *metaworld
+sb3_core/MetaWorld-hammer-v3-Shift-Mild-v0: *metaworld
+sb3_core/MetaWorld-hammer-v3-Shift-Severe-v0: *metaworld
+sb3_core/MetaWorld-hammer-v3-Shift-CoShift-v0: *metaworld
+sb3_core/MetaWorld-pick-place-v3-Nominal-v0: *metaworld
+sb3_core/MetaWorld-pick-place-v3-Shift-v0: *metaworld
+sb3_core/MetaWorld-pick-place-v3-Shift-Mild-v0: *metaworld
+sb3_core/MetaWorld-pick-place-v3-Shift-Severe-v0: *metaworld
+sb3_core/MetaWorld-pick-place-v3-Shift-CoShift-v0: *metaworld
+sb3_core/MetaWorld-soccer-v3-Nominal-v0: *metaworld
+sb3_core/MetaWorld-soccer-v3-Shift-v0: *metaworld
+sb3_core/MetaWorld-soccer-v3-Shift-Mild-v0: *metaworld
+sb3_core/MetaWorld-soccer-v3-Shift-Severe-v0: *metaworld
+sb3_core/MetaWorld-soccer-v3-Shift-CoShift-v0: *metaworld
+sb3_core/MetaWorld-peg-insert-side-v3-Nominal-v0: *metaworld
+sb3_core/MetaWorld-peg-insert-side-v3-Shift-v0: *metaworld
+sb3_core/MetaWorld-peg-insert-side-v3-Shift-Mild-v0: *metaworld
+sb3_core/MetaWorld-peg-insert-side-v3-Shift-Severe-v0: *metaworld
+sb3_core/MetaWorld-peg-insert-side-v3-Shift-CoShift-v0: *metaworld
+sb3_core/MetaWorld-push-wall-v3-Nominal-v0: *metaworld
+sb3_core/MetaWorld-push-wall-v3-Shift-v0: *metaworld
+sb3_core/MetaWorld-push-wall-v3-Shift-Mild-v0: *metaworld
+sb3_core/MetaWorld-push-wall-v3-Shift-Severe-v0: *metaworld
+sb3_core/MetaWorld-push-wall-v3-Shift-CoShift-v0: *metaworld

@@ -1,0 +1,45 @@
+"""RL-Zoo integration of sb3_core: ``core``, ``ppo_cvar`` and ``trpo_u`` next to the zoo's own algorithms.
+
+RL-Zoo has no plugin entry point, so the algorithms are added to the zoo's registries at run time by
+:func:`register` (idempotent; the installed ``rl_zoo3`` is never edited). The command line mirrors ``rl_zoo3``'s::
+
+    sb3-core-zoo train --algo core --env sb3_core/PendulumNoVel-Shift-v0
+    python -m zoo_plugin enjoy --algo core --env sb3_core/PendulumNoVel-Shift-v0 -f logs/
+
+Programmatic use::
+
+    import zoo_plugin
+    zoo_plugin.register()
+    from rl_zoo3.train import train  # reads sys.argv like the zoo's script
+
+Default hyperparameters are in ``hyperparams/<algo>.yml`` of the repository (also for the zoo's ``ppo`` and
+``ppo_lstm`` on ``sb3_core/...`` ids); ``--conf-file`` replaces them.
+"""
+
+from zoo_plugin.registration import (
+    ENV_PREFIX,
+    HYPERPARAMS_ENV_VAR,
+    ZOO_ALGOS,
+    ZOO_ALGOS_WITH_OUR_DEFAULTS,
+    GateEnvFactory,
+    available_algorithms,
+    default_config,
+    hyperparams_dir,
+    register,
+)
+from zoo_plugin.validation import ZOO_KEYS, EntrySource, HyperparameterError
+
+__all__ = [
+    "ENV_PREFIX",
+    "HYPERPARAMS_ENV_VAR",
+    "ZOO_ALGOS",
+    "ZOO_ALGOS_WITH_OUR_DEFAULTS",
+    "ZOO_KEYS",
+    "EntrySource",
+    "GateEnvFactory",
+    "HyperparameterError",
+    "available_algorithms",
+    "default_config",
+    "hyperparams_dir",
+    "register",
+]

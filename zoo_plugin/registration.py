@@ -1,0 +1,337 @@
+"""Registration of CORE, PPO-CVaR and TRPO-U with RL-Zoo, without editing the installed ``rl_zoo3``.
+
+RL-Zoo has no plugin entry point. Its scripts build ``--algo`` choices from ``list(ALGOS.keys())`` when they are
+called, and every zoo module shares the one ``rl_zoo3.utils.ALGOS`` dict (and the one ``HYPERPARAMS_SAMPLER`` /
+``HYPERPARAMS_CONVERTER`` dicts of ``rl_zoo3.hyperparams_opt``). :func:`register` therefore updates those dicts in
+place, before the zoo's ``train()`` / ``enjoy()`` run, and wraps four methods of ``ExperimentManager`` (in place,
+once; the zoo's own algorithms keep their behaviour except for the default file on sb3_core ids):
+
+- ``__init__``: without ``--conf-file``, our algorithms read ``<repo>/hyperparams/<algo>.yml``, and so do
+  ``ppo`` / ``ppo_lstm`` on ``sb3_core/...`` ids (the zoo's files have no entry for them);
+- ``_preprocess_hyperparams``: the entry of our algorithms is checked before any env is built
+  (:mod:`zoo_plugin.validation`); ``gate_kwargs`` / ``gate_env_kwargs`` may be ``"dict(...)"`` strings like
+  ``policy_kwargs``; ``normalize_kwargs`` is passed to ``VecNormalize`` (the zoo would hand it to the model);
+- ``_preprocess_action_noise`` (right after the training env exists): the policy is built once for the env's
+  spaces; CORE's gate gets the entry's ``env_wrapper`` (its matched envs are plain ``gym.make`` otherwise);
+- ``_load_pretrained_agent`` (``-i``): hyperparameters the zoo passes to ``load`` reach properties
+  (TRPO-U's ``n_critic_updates``) and CORE's gate profile is rebuilt from ``gate_profile`` / ``gate_kwargs``.
+
+It also replaces ``rl_zoo3.exp_manager.TrialEvalCallback`` with
+:class:`~zoo_plugin.callbacks.GateAwareTrialEvalCallback` (the same for every model but CORE, whose trials get a
+last evaluation when the gate's share of the budget ended them between two scheduled evaluations).
+"""
+
+from __future__ import annotations
+
+import functools
+import importlib
+import importlib.util
+import inspect
+import os
+from collections.abc import Callable, Mapping
+from pathlib import Path
+from typing import Any
+
+from zoo_plugin.validation import (
+    EntrySource,
+    HyperparameterError,
+    check_constructor_values,
+    check_entry_keys,
+    check_policy,
+    eval_kwargs_string,
+)
+
+__all__ = [
+    "ENV_PREFIX",
+    "HYPERPARAMS_ENV_VAR",
+    "ZOO_ALGOS",
+    "ZOO_ALGOS_WITH_OUR_DEFAULTS",
+    "GateEnvFactory",
+    "available_algorithms",
+    "default_config",
+    "hyperparams_dir",
+    "register",
+]
+
+#: Zoo name -> class name in ``sb3_core``.
+ZOO_ALGOS: dict[str, str] = {"core": "CORE", "ppo_cvar": "PPOCVaR", "trpo_u": "TRPOU"}
+#: The zoo's own algorithms that read our hyperparameter files on sb3_core ids.
+ZOO_ALGOS_WITH_OUR_DEFAULTS: tuple[str, ...] = ("ppo", "ppo_lstm")
+#: Prefix of the gymnasium ids of ``sb3_core.envs``.
+ENV_PREFIX = "sb3_core/"
+#: Environment variable that overrides the folder of the default hyperparameter files.
+HYPERPARAMS_ENV_VAR = "SB3_CORE_ZOO_HYPERPARAMS"
+
+_PATCH_MARK = "_sb3_core_zoo_original"
+_SAMPLERS = {
+    "core": ("sample_core_params", "convert_core_params"),
+    "ppo_cvar": ("sample_ppo_cvar_params", "convert_ppo_cvar_params"),
+    "trpo_u": ("sample_trpo_u_params", "convert_trpo_u_params"),
+}
+
+
+def hyperparams_dir() -> Path:
+    """Folder of the default files: ``$SB3_CORE_ZOO_HYPERPARAMS``, else ``hyperparams/`` of the repository."""
+    override = os.environ.get(HYPERPARAMS_ENV_VAR)
+    if override:
+        return Path(override).expanduser().resolve()
+    return Path(__file__).resolve().parent.parent / "hyperparams"
+
+
+def default_config(algo: str, env_id: str) -> str | None:
+    """The hyperparameter file the zoo should read when no ``--conf-file`` is given, or None (zoo default).
+
+    :param algo: the zoo's algorithm name
+    :param env_id: the gymnasium id
+    :return: ``<hyperparams_dir>/<algo>.yml`` for our algorithms, and for ``ppo`` / ``ppo_lstm`` on sb3_core ids
+    """
+    if algo in ZOO_ALGOS or (algo in ZOO_ALGOS_WITH_OUR_DEFAULTS and str(env_id).startswith(ENV_PREFIX)):
+        return str(hyperparams_dir() / f"{algo}.yml")
+    return None
+
+
+def available_algorithms() -> dict[str, type]:
+    """Our algorithms that ``sb3_core`` provides right now (imported lazily; a missing one is skipped)."""
+    import sb3_core
+
+    found: dict[str, type] = {}
+    for name, class_name in ZOO_ALGOS.items():
+        cls = getattr(sb3_core, class_name, None)
+        if cls is None:
+            try:
+                module = importlib.import_module(f"sb3_core.{name}")
+            except ImportError:
+                continue
+            cls = getattr(module, class_name, None)
+        if isinstance(cls, type):
+            found[name] = cls
+    return found
+
+
+def register() -> list[str]:
+    """Make ``core``, ``ppo_cvar`` and ``trpo_u`` usable by RL-Zoo's train, enjoy and ``-optimize``.
+
+    Idempotent. Updates ``rl_zoo3.utils.ALGOS``, ``rl_zoo3.hyperparams_opt.HYPERPARAMS_SAMPLER`` and
+    ``HYPERPARAMS_CONVERTER`` in place, imports ``sb3_core.envs`` (its ids, also in ``SubprocVecEnv`` workers
+    started by the fork server) and wraps ``ExperimentManager`` once (see the module docstring).
+
+    :return: the zoo names of the algorithms registered
+    """
+    import rl_zoo3.exp_manager as exp_manager
+    import rl_zoo3.hyperparams_opt as hyperparams_opt
+    import rl_zoo3.utils as zoo_utils
+    from rl_zoo3.exp_manager import ExperimentManager
+
+    import sb3_core.envs  # noqa: F401 - registers the ids and adds itself to the fork-server preload
+    from zoo_plugin import samplers
+    from zoo_plugin.callbacks import GateAwareTrialEvalCallback
+
+    algorithms = available_algorithms()
+    for name, cls in algorithms.items():
+        zoo_utils.ALGOS[name] = cls  # type: ignore[assignment]
+        sampler_name, converter_name = _SAMPLERS[name]
+        hyperparams_opt.HYPERPARAMS_SAMPLER[name] = getattr(samplers, sampler_name)
+        hyperparams_opt.HYPERPARAMS_CONVERTER[name] = getattr(samplers, converter_name)
+    # The objective of -optimize builds its evaluation callback from this module global
+    if not issubclass(exp_manager.TrialEvalCallback, GateAwareTrialEvalCallback):
+        exp_manager.TrialEvalCallback = GateAwareTrialEvalCallback  # type: ignore[misc]
+    _patch(ExperimentManager, "__init__", _wrap_init)
+    _patch(ExperimentManager, "_preprocess_hyperparams", _wrap_preprocess_hyperparams)
+    _patch(ExperimentManager, "_preprocess_action_noise", _wrap_preprocess_action_noise)
+    _patch(ExperimentManager, "_load_pretrained_agent", _wrap_load_pretrained_agent)
+    return sorted(algorithms)
+
+
+def _patch(cls: type, name: str, wrapper: Callable[[Callable[..., Any]], Callable[..., Any]]) -> None:
+    current = getattr(cls, name)
+    if getattr(current, _PATCH_MARK, None) is not None:
+        return
+    wrapped = wrapper(current)
+    setattr(wrapped, _PATCH_MARK, current)
+    setattr(cls, name, wrapped)
+
+
+# ------------------------------------------------------------------------------------------------- helpers
+
+
+def _ours(manager: Any) -> type | None:
+    """Our algorithm class when the experiment uses one."""
+    return available_algorithms().get(manager.algo) if manager.algo in ZOO_ALGOS else None
+
+
+def _zoo_namespace() -> dict[str, Any]:
+    """Globals the zoo evaluates ``policy_kwargs`` strings in (``nn``, ``th``, ...)."""
+    import rl_zoo3.exp_manager as exp_manager
+
+    return vars(exp_manager)
+
+
+def _entry_name(manager: Any) -> str:
+    """The key of the entry ``read_hyperparameters`` used (same rule: the id, ``atari``, then ``default``)."""
+    gym_id = manager.env_name.gym_id
+    config = str(manager.config)
+    if not config.endswith((".yml", ".yaml")):
+        return gym_id
+    try:
+        import yaml
+
+        with open(config) as file:
+            entries = yaml.safe_load(file) or {}
+    except (OSError, ValueError):
+        return gym_id
+    if gym_id in entries:
+        return gym_id
+    if getattr(manager, "_is_atari", False) and "atari" in entries:
+        return "atari"
+    return "default" if "default" in entries else gym_id
+
+
+def _source(manager: Any) -> EntrySource:
+    return EntrySource(
+        algo=manager.algo,
+        config=str(manager.config),
+        entry=_entry_name(manager),
+        command_line=frozenset(manager.custom_hyperparams or {}),
+    )
+
+
+class GateEnvFactory:
+    """A picklable ``gate_env`` for CORE: ``gym.make(env_id, **env_kwargs)`` wrapped with the entry's
+    ``env_wrapper`` (the zoo's format: a class path, a ``{path: kwargs}`` mapping or a list of them), so that the
+    gate's matched envs observe what the training envs observe.
+
+    :param env_id: the training env id
+    :param env_kwargs: keyword arguments of ``gym.make``
+    :param env_wrapper: the entry's ``env_wrapper`` value
+    """
+
+    def __init__(self, env_id: str, env_kwargs: Mapping[str, Any] | None, env_wrapper: Any) -> None:
+        self.env_id = env_id
+        self.env_kwargs = dict(env_kwargs or {})
+        self.env_wrapper = env_wrapper
+
+    def __call__(self) -> Any:
+        import gymnasium as gym
+        from rl_zoo3.utils import get_wrapper_class
+
+        import sb3_core.envs  # noqa: F401 - the ids, in whatever process the gate runs
+
+        env = gym.make(self.env_id, **self.env_kwargs)
+        wrap = get_wrapper_class({"env_wrapper": self.env_wrapper})
+        return wrap(env) if wrap is not None else env
+
+    def __repr__(self) -> str:
+        return f"GateEnvFactory({self.env_id!r}, {self.env_kwargs!r}, {self.env_wrapper!r})"
+
+
+def _refresh_after_load(model: Any, overrides: Mapping[str, Any]) -> None:
+    """Make hyperparameters given to ``load`` effective: SB3's ``load`` writes them into ``__dict__``, which
+    bypasses properties and everything ``__init__`` derives from them."""
+    cls = type(model)
+    for key, value in overrides.items():
+        attribute = inspect.getattr_static(cls, key, None)
+        if isinstance(attribute, property) and attribute.fset is not None:
+            model.__dict__.pop(key, None)
+            setattr(model, key, value)
+    profile_given = "gate_profile" in overrides or "gate_kwargs" in overrides
+    if hasattr(model, "gate_profile") and (profile_given or isinstance(model.gate_profile, str)):
+        from sb3_core.common import gate as gate_math
+
+        base = overrides.get("gate_profile", model.gate_profile)
+        profile = gate_math.get_gate_profile(base, **dict(model.gate_kwargs or {}))
+        model.gate_profile = profile
+        # A matched seed set drawn for the old profile (gate_seed_refresh="promote") is drawn anew
+        model._gate_seeds = None
+        model._incumbent_cache = None
+        window = getattr(model, "gate_window", None)
+        if window is not None and window.maxlen != profile.window:
+            fresh = gate_math.GateWindow.from_profile(profile)
+            for score in window.values()[-profile.window :]:
+                fresh.push(score)
+            model.gate_window = fresh
+
+
+# ------------------------------------------------------------------------------------------------- wrappers
+
+
+def _wrap_init(original: Callable[..., None]) -> Callable[..., None]:
+    signature = inspect.signature(original)
+
+    @functools.wraps(original)
+    def __init__(self: Any, *args: Any, **kwargs: Any) -> None:
+        original(self, *args, **kwargs)
+        if signature.bind(self, *args, **kwargs).arguments.get("config") is None:
+            path = default_config(self.algo, self.env_name.gym_id)
+            if path is not None:
+                self.config = path
+
+    return __init__
+
+
+def _wrap_preprocess_hyperparams(original: Callable[..., Any]) -> Callable[..., Any]:
+    @functools.wraps(original)
+    def _preprocess_hyperparams(self: Any, hyperparams: dict[str, Any]) -> Any:
+        algo_class = _ours(self)
+        if algo_class is None:
+            return original(self, hyperparams)
+        source = _source(self)
+        namespace = _zoo_namespace()
+        check_entry_keys(source, hyperparams, algo_class, namespace, n_timesteps_given=self.n_timesteps > 0)
+        if "n_timesteps" not in hyperparams:
+            # -n was given (checked): the zoo deletes the key unconditionally
+            hyperparams["n_timesteps"] = self.n_timesteps
+        for key in ("gate_kwargs", "gate_env_kwargs"):
+            if key in hyperparams:
+                hyperparams[key] = eval_kwargs_string(hyperparams[key], namespace)
+        if hyperparams.get("frame_stack") and self.algo == "core" and hyperparams.get("gate", True):
+            raise HyperparameterError(
+                source,
+                "frame_stack",
+                "CORE's gate evaluates on plain gym envs and cannot stack frames (use a recurrent policy, an "
+                "env_wrapper, or gate: false)",
+            )
+        normalize_kwargs = hyperparams.pop("normalize_kwargs", None)
+        self._sb3_core_env_wrapper = hyperparams.get("env_wrapper")
+        processed, env_wrapper, callbacks, vec_env_wrapper = original(self, hyperparams)
+        if normalize_kwargs:
+            self.normalize_kwargs.update(normalize_kwargs)
+        check_constructor_values(source, processed, algo_class)
+        return processed, env_wrapper, callbacks, vec_env_wrapper
+
+    return _preprocess_hyperparams
+
+
+def _wrap_preprocess_action_noise(original: Callable[..., Any]) -> Callable[..., Any]:
+    @functools.wraps(original)
+    def _preprocess_action_noise(self: Any, hyperparams: dict[str, Any], saved_hyperparams: Any, env: Any) -> Any:
+        result = original(self, hyperparams, saved_hyperparams, env)
+        algo_class = _ours(self)
+        if algo_class is None:
+            return result
+        wrapper_spec = getattr(self, "_sb3_core_env_wrapper", None)
+        if self.algo == "core" and wrapper_spec is not None and result.get("gate_env") is None:
+            gate_kwargs = {**self.env_kwargs, **dict(result.get("gate_env_kwargs") or {})}
+            result["gate_env"] = GateEnvFactory(self.env_name.gym_id, gate_kwargs, wrapper_spec)
+        if not self.continue_training:
+            try:
+                model = algo_class(env=env, _init_setup_model=False, **result)
+            except (ValueError, TypeError) as error:
+                # The entry passed without an env (checked before); this is about the env's spaces
+                reason = f"does not fit {self.env_name.gym_id}: {error}"
+                raise HyperparameterError(_source(self), None, reason) from None
+            check_policy(_source(self), model, "policy_kwargs" in result)
+        return result
+
+    return _preprocess_action_noise
+
+
+def _wrap_load_pretrained_agent(original: Callable[..., Any]) -> Callable[..., Any]:
+    @functools.wraps(original)
+    def _load_pretrained_agent(self: Any, hyperparams: dict[str, Any], env: Any) -> Any:
+        overrides = {k: v for k, v in hyperparams.items() if k not in ("policy", "policy_kwargs")}
+        model = original(self, hyperparams, env)
+        if _ours(self) is not None:
+            _refresh_after_load(model, overrides)
+        return model
+
+    return _load_pretrained_agent
