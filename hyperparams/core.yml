@@ -28,7 +28,9 @@ sb3_core/PendulumNoVel-v0: &pendulum
   gate_profile: 'default'
   gate_kwargs: {n_seeds: 4, threshold_rule: anchored, z_yellow: 1.0, z_green: 0.0}
   gate_every: 1
-  gate_seed_refresh: 'always'
+  gate_seed_refresh: 'promote'
+  pivot_factor: 0.8
+  pivot_min_scale: 0.5
   monitor_mode: 'keep'
   policy_kwargs: "dict(lstm_hidden_size=64, net_arch=dict(pi=[64], vf=[64]))"
 sb3_core/PendulumNoVel-Shift-v0: *pendulum
@@ -58,7 +60,9 @@ sb3_core/CartPoleNoVel-v0: &cartpole
   gate_kwargs: {n_seeds: 4, threshold_rule: anchored, z_yellow: 1.0, z_green: 0.0}
   gate_every: 1
   gate_horizon: 200
-  gate_seed_refresh: 'always'
+  gate_seed_refresh: 'promote'
+  pivot_factor: 0.8
+  pivot_min_scale: 0.5
   monitor_mode: 'keep'
   policy_kwargs: "dict(lstm_hidden_size=64, net_arch=dict(pi=[64], vf=[64]))"
 sb3_core/CartPoleNoVel-Shift-v0: *cartpole
@@ -89,7 +93,9 @@ sb3_core/MetaWorld-reach-v3-Nominal-v0: &metaworld
   gate_kwargs: {n_seeds: 4, threshold_rule: anchored, z_yellow: 1.0, z_green: 0.0}
   gate_every: 1
   gate_horizon: 200
-  gate_seed_refresh: 'always'
+  gate_seed_refresh: 'promote'
+  pivot_factor: 0.8
+  pivot_min_scale: 0.5
   monitor_mode: 'keep'
 sb3_core/MetaWorld-reach-v3-Shift-v0: *metaworld
 sb3_core/MetaWorld-reach-v3-Shift-Mild-v0: *metaworld
