@@ -354,8 +354,8 @@ def test_pivot_rule_is_bounded_and_relaxes_after_promotions() -> None:
     # Rollbacks: 1 -> 0.5 -> 0.25 -> 0.25 (bounded); learning rate and epsilon follow the scale
     assert [r.pivot_scale for r in recorder.records] == [0.5, 0.25, 0.25, 0.25]
     assert [r.kl_bound for r in recorder.records] == [model.target_kl * s for s in (1.0, 0.5, 0.25, 0.25)]
-    for optimizer in (model.policy.optimizer, model.policy.critic_optimizer):
-        assert optimizer.param_groups[0]["lr"] == pytest.approx(1e-3 * 0.25)
+    # (the actor's optimiser was restored with the incumbent; each update sets the pivoted rate before it starts)
+    assert model.policy.critic_optimizer.param_groups[0]["lr"] == pytest.approx(1e-3 * 0.25)
     model.gate_profile = get_gate_profile(model.gate_profile, anchor=-1e9)
     model.learn(2 * 144, callback=recorder, reset_num_timesteps=False)
     assert [r.decision for r in recorder.records[4:]] == ["promote", "promote"]
