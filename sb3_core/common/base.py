@@ -7,7 +7,13 @@ anything after it (CORE's gate).
 
 from __future__ import annotations
 
-from collections.abc import Callable
+import io
+import os
+import pathlib
+import pickle
+import zipfile
+import zlib
+from collections.abc import Callable, Iterable
 from copy import deepcopy
 from typing import Any, ClassVar, TypeVar
 
@@ -33,6 +39,10 @@ SelfRiskAware = TypeVar("SelfRiskAware", bound="RiskAwareOnPolicyAlgorithm")
 
 class NonFiniteError(FloatingPointError):
     """A loss, gradient or parameter became NaN or infinite during an update."""
+
+
+class CheckpointError(ValueError):
+    """A saved model cannot be read (truncated or corrupted file)."""
 
 
 def clone_optimizer_state(state: dict[str, Any]) -> dict[str, Any]:
@@ -248,6 +258,58 @@ class RiskAwareOnPolicyAlgorithm(OnPolicyAlgorithm):
 
     def _excluded_save_params(self) -> list[str]:
         return [*super()._excluded_save_params(), "_last_rnn_states"]
+
+    def save(
+        self,
+        path: str | pathlib.Path | io.BufferedIOBase,
+        exclude: Iterable[str] | None = None,
+        include: Iterable[str] | None = None,
+    ) -> None:
+        """SB3's ``save``, made atomic: the zip is written to a temporary file in the same folder, flushed to
+        disk, then renamed over ``path``. A save interrupted half-way leaves the previous file intact."""
+        if isinstance(path, io.BufferedIOBase):
+            super().save(path, exclude=exclude, include=include)
+            return
+        target = pathlib.Path(path)
+        if target.suffix == "":
+            target = target.with_suffix(".zip")  # as SB3 does
+        target.parent.mkdir(parents=True, exist_ok=True)
+        tmp = target.with_name(f".{target.name}.{os.getpid()}.tmp.zip")
+        try:
+            super().save(tmp, exclude=exclude, include=include)
+            with open(tmp, "rb+") as fh:
+                os.fsync(fh.fileno())
+            os.replace(tmp, target)
+            folder = os.open(target.parent, os.O_RDONLY)
+            try:
+                os.fsync(folder)
+            finally:
+                os.close(folder)
+        finally:
+            tmp.unlink(missing_ok=True)
+
+    @classmethod
+    def load(  # type: ignore[override]
+        cls: type[SelfRiskAware],
+        path: str | pathlib.Path | io.BufferedIOBase,
+        env: GymEnv | None = None,
+        device: th.device | str = "auto",
+        custom_objects: dict[str, Any] | None = None,
+        print_system_info: bool = False,
+        force_reset: bool = True,
+        **kwargs: Any,
+    ) -> SelfRiskAware:
+        """SB3's ``load``; a truncated or corrupted file raises one :class:`CheckpointError` naming it."""
+        try:
+            return super().load(path, env, device, custom_objects, print_system_info, force_reset, **kwargs)
+        except (ValueError, zipfile.BadZipFile, EOFError, pickle.UnpicklingError, zlib.error, RuntimeError) as error:
+            # SB3 turns a damaged zip into ValueError(...) from BadZipFile; other ValueErrors are not about the file
+            if isinstance(error, ValueError) and not isinstance(error.__cause__, zipfile.BadZipFile):
+                raise
+            raise CheckpointError(
+                f"cannot load {os.fspath(path) if not isinstance(path, io.BufferedIOBase) else path!r}: "
+                f"the checkpoint is truncated or corrupted ({type(error).__name__}: {error})"
+            ) from error
 
     def _get_torch_save_params(self) -> tuple[list[str], list[str]]:
         return ["policy", "policy.optimizer", "policy.critic_optimizer"], []
