@@ -378,7 +378,7 @@ class RiskAwareOnPolicyAlgorithm(OnPolicyAlgorithm):
             starts = th.as_tensor(dones, dtype=th.float32, device=self.device)
             latent, _ = self.policy.critic_step(obs_as_tensor(new_obs, self.device), rnn_states.vf, starts)  # type: ignore[arg-type]
             values = self.policy.value_from_latent(latent)
-        rollout_buffer.compute_returns_and_advantage(last_values=values, dones=dones)
+        rollout_buffer.compute_returns_and_advantage(last_values=values, dones=dones)  # type: ignore[arg-type]
         self._last_values_np = values.flatten().cpu().numpy()
         self._last_dones_np = np.asarray(dones, dtype=bool)
         callback.update_locals(locals())
@@ -431,7 +431,12 @@ class RiskAwareOnPolicyAlgorithm(OnPolicyAlgorithm):
         policy = self.policy
         n = buf.buffer_size * buf.n_envs
         # Fresh bootstrap resample of this rollout per head, drawn from the torch generator SB3 seeds
-        masks = ensemble_math.bootstrap_masks(policy.n_ensemble, n, th.default_generator, kind=self.bootstrap)
+        masks = ensemble_math.bootstrap_masks(
+            policy.n_ensemble,
+            n,
+            th.default_generator,
+            kind=self.bootstrap,  # type: ignore[arg-type]
+        )
         buf.bootstrap_weights[:] = masks.numpy().reshape(policy.n_ensemble, buf.buffer_size, buf.n_envs)
         policy.ensemble.update_target_statistics(th.as_tensor(buf.returns, device=self.device).flatten())
         value_losses, ensemble_losses = [], []

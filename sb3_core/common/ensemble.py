@@ -41,6 +41,9 @@ class EnsembleQ(nn.Module):
             self.weights.append(nn.Parameter(th.empty(n_heads, fan_in, fan_out).uniform_(-bound, bound)))
             self.biases.append(nn.Parameter(th.empty(n_heads, 1, fan_out).uniform_(-bound, bound)))
         self.activation = activation_fn()
+        self.target_mean: th.Tensor
+        self.target_var: th.Tensor
+        self.target_count: th.Tensor
         self.register_buffer("target_mean", th.zeros(()))
         self.register_buffer("target_var", th.ones(()))
         self.register_buffer("target_count", th.zeros(()))

@@ -111,7 +111,7 @@ class EnsemblePolicyAdapter:
                 latent, vf_state = policy.critic_step(obs_t, state.vf, starts_t)
                 u = ensemble_variance(policy.ensemble_q(latent, actions), self.uncertainty_clip).cpu().numpy()
         new_state = type(state)(pi_state, vf_state)
-        return actions.cpu().numpy().reshape(len(starts), *policy.action_space.shape), new_state, u
+        return actions.cpu().numpy().reshape(len(starts), *(policy.action_space.shape or ())), new_state, u
 
 
 class SB3ModelAdapter:
@@ -255,16 +255,16 @@ def run_matched_episodes(
         noise = None
         if not deterministic:
             noise = np.zeros((n, *noise_shape), dtype=np.float32)
-            for i in np.flatnonzero(active):
+            for i in map(int, np.flatnonzero(active)):
                 noise[i] = (
                     noise_rngs[i].uniform(size=noise_shape) if discrete else noise_rngs[i].standard_normal(noise_shape)
                 )
         actions, state, u = adapter.act(batch, state, starts, noise)
         starts = np.zeros(n, dtype=np.float32)
-        for i in np.flatnonzero(active):
+        for i in map(int, np.flatnonzero(active)):
             action = actions[i]
             if record:
-                seen_obs[i].append(np.array(batch[i], dtype=np.float32))
+                seen_obs[i].append(np.array(batch[i], dtype=np.float32))  # type: ignore[index]
                 taken[i].append(np.array(action))
             if discrete:
                 action = int(np.asarray(action).reshape(()))

@@ -142,8 +142,10 @@ class RecurrentEnsemblePolicy(ActorCriticPolicy):
             self.critic_encoder = RecurrentEncoder(self.features_dim, self.rnn_hidden_size, self.n_rnn_layers, rnn_type)
         self.ensemble = EnsembleQ(self.latent_dim + self.action_input_dim, n_ensemble, self.ensemble_net_arch)
         # Disjoint parameter groups, each with its own optimiser
-        self.optimizer = self.optimizer_class(self.actor_parameters(), lr=lr_schedule(1), **self.optimizer_kwargs)
-        self.critic_optimizer = self.optimizer_class(
+        self.optimizer = self.optimizer_class(  # type: ignore[call-arg]
+            self.actor_parameters(), lr=lr_schedule(1), **self.optimizer_kwargs
+        )
+        self.critic_optimizer = self.optimizer_class(  # type: ignore[call-arg]
             self.critic_parameters(), lr=lr_schedule(1), **self.optimizer_kwargs
         )
 
@@ -157,7 +159,7 @@ class RecurrentEnsemblePolicy(ActorCriticPolicy):
     def action_input_dim(self) -> int:
         if isinstance(self.action_space, spaces.Discrete):
             return int(self.action_space.n)
-        return int(np.prod(self.action_space.shape))
+        return int(np.prod(self.action_space.shape or ()))
 
     @property
     def is_recurrent(self) -> bool:
@@ -379,8 +381,8 @@ class RecurrentEnsemblePolicy(ActorCriticPolicy):
             episode_start = np.zeros(n_envs, dtype=bool)
         with th.no_grad():
             starts = th.as_tensor(np.asarray(episode_start), dtype=th.float32, device=self.device).reshape(n_envs)
-            actions_t, new_state = self._predict(obs_tensor, state_t, starts, deterministic=deterministic)
-        actions = actions_t.cpu().numpy().reshape((-1, *self.action_space.shape))  # type: ignore[misc]
+            actions_t, new_state = self._predict(obs_tensor, state_t, starts, deterministic=deterministic)  # type: ignore[arg-type]
+        actions = actions_t.cpu().numpy().reshape((-1, *(self.action_space.shape or ())))
         if isinstance(self.action_space, spaces.Box):
             actions = np.clip(actions, self.action_space.low, self.action_space.high)
         if not vectorized_env:
