@@ -99,21 +99,48 @@ def run_one(method: str, seed: int, budget: int, eval_seeds: list[int], out_dir:
     return record
 
 
+def load_rows(out_dir: str, method: str) -> list[dict[str, Any]]:
+    rows = []
+    for name in sorted(os.listdir(out_dir)):
+        if name.startswith(f"{method}_seed") and name.endswith(".json"):
+            with open(os.path.join(out_dir, name), encoding="utf-8") as fh:
+                rows.append(json.load(fh))
+    return sorted(rows, key=lambda r: r["seed"])
+
+
+def compare(out_dir: str, methods: list[str], reference: str = "CORE") -> None:
+    """CORE against each other method, paired by training seed (same held-out evaluation seeds)."""
+    from sb3_core.evidence.stats import holm_adjust, paired_cohens_d, paired_permutation_test
+
+    ours = {r["seed"]: r["mean_return"] for r in load_rows(out_dir, reference)}
+    lines = []
+    for method in methods:
+        theirs = {r["seed"]: r["mean_return"] for r in load_rows(out_dir, method)}
+        seeds = sorted(set(ours) & set(theirs))
+        if method == reference or len(seeds) < 2:
+            continue
+        a, b = np.array([ours[s] for s in seeds]), np.array([theirs[s] for s in seeds])
+        lines.append((method, len(seeds), float((a - b).mean()), paired_permutation_test(a, b), paired_cohens_d(a, b)))
+    if not lines:
+        return
+    adjusted = holm_adjust([line[3] for line in lines])
+    print(f"\n{reference} - method, paired by seed: exact sign-flip permutation p, Holm-adjusted over the family")
+    print(f"{'method':>13} {'pairs':>5} {'delta mean':>10} {'p':>7} {'p_holm':>7} {'d_z':>6}")
+    for (method, n, delta, p, d), p_holm in zip(lines, adjusted, strict=True):
+        print(f"{method:>13} {n:>5} {delta:10.1f} {p:7.3f} {p_holm:7.3f} {d:6.2f}")
+
+
 def summarise(out_dir: str, methods: list[str]) -> None:
     from sb3_core.common.risk import cvar
 
     print(f"{'method':>13} {'seeds':>5} {'mean':>9} {'worst':>9} {'CVaR_40':>9}  notes")
     for method in methods:
-        rows = []
-        for name in sorted(os.listdir(out_dir)):
-            if name.startswith(f"{method}_seed") and name.endswith(".json"):
-                with open(os.path.join(out_dir, name), encoding="utf-8") as fh:
-                    rows.append(json.load(fh))
+        rows = load_rows(out_dir, method)
         if not rows:
             continue
         per_seed = np.array([r["mean_return"] for r in rows])
         notes = ""
-        if "gate_counts" in rows[0]:
+        if rows[0].get("gate_env_steps", 0) > 0:
             counts = {k: sum(r["gate_counts"][k] for r in rows) for k in ("promote", "monitor", "rollback")}
             total = max(1, sum(counts.values()))
             gate_share = np.mean([r["gate_env_steps"] / r["env_steps"] for r in rows])
@@ -159,6 +186,7 @@ def main() -> None:
                 eta = elapsed / done * (len(todo) - done)
                 print(f"[{done}/{len(todo)}] {method} seed {seed}: {status}; ETA {eta / 60:.0f} min", flush=True)
     summarise(args.out, args.methods)
+    compare(args.out, args.methods)
 
 
 if __name__ == "__main__":
