@@ -30,6 +30,7 @@ def _format_row(row: dict) -> str:
 
 def demo(args: argparse.Namespace) -> int:
     import torch as th
+    from stable_baselines3.common.env_util import make_vec_env
 
     import sb3_core.envs  # noqa: F401  (registers the shifted ids)
     from sb3_core import CORE, GateLogCallback, matched_evaluate
@@ -38,14 +39,19 @@ def demo(args: argparse.Namespace) -> int:
     th.set_num_threads(1)
     os.makedirs(args.log_dir, exist_ok=True)
     log_path = os.path.join(args.log_dir, "gate.jsonl")
+    # The settings of benchmarks/learning_pendulum.py (4 envs, RL-Zoo's PendulumNoVel recipe without gSDE)
+    env = make_vec_env(args.env, n_envs=4, seed=args.seed)
     model = CORE(
         args.policy,
-        args.env,
+        env,
         n_steps=256,
         batch_size=256,
+        gamma=0.9,
+        learning_rate=1e-3,
         seed=args.seed,
         verbose=0,
         tensorboard_log=os.path.join(args.log_dir, "tb"),
+        policy_kwargs=dict(lstm_hidden_size=64, net_arch=dict(pi=[64], vf=[64])),
     )
     print(f"Training CORE ({args.policy}) on {args.env} for {args.timesteps} env steps (gate steps included)")
     start = time.perf_counter()
