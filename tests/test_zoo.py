@@ -343,8 +343,8 @@ def readme_commands() -> list[str]:
 
 def test_readme_commands_work_as_written(tmp_path: Path) -> None:
     commands = readme_commands()
-    if not commands:
-        pytest.skip("README.md has no short RL-Zoo train/enjoy commands yet")
+    # The README documents train, enjoy and continue (-i) for the three algorithms and the zoo's ppo_lstm
+    assert len(commands) >= 8, commands
     bin_dir = str(Path(sys.executable).parent)
     environment = {**os.environ, "PATH": bin_dir + os.pathsep + os.environ.get("PATH", "")}
     for command in commands:
