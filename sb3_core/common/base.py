@@ -30,7 +30,7 @@ from stable_baselines3.common.utils import explained_variance, obs_as_tensor, up
 from stable_baselines3.common.vec_env import VecEnv
 
 from sb3_core.common import ensemble_math, risk
-from sb3_core.common.buffers import ChunkedDictRolloutBuffer, ChunkedRolloutBuffer
+from sb3_core.common.buffers import ChunkedDictRolloutBuffer, ChunkedRolloutBuffer, ChunkSamples
 from sb3_core.common.policies import MultiInputRecurrentEnsemblePolicy, RecurrentEnsemblePolicy
 from sb3_core.common.segments import segment_returns
 
@@ -488,13 +488,8 @@ class RiskAwareOnPolicyAlgorithm(OnPolicyAlgorithm):
         for _ in range(self.n_epochs):
             for batch in self.rollout_buffer.get_chunks(self.chunk_len, self.batch_size):
                 dist = policy.actor_distribution_chunks(batch.observations, batch.rnn_states.pi, batch.episode_starts)
-                actions = (
-                    batch.actions.long().flatten() if isinstance(self.action_space, spaces.Discrete) else batch.actions
-                )
-                log_prob = dist.log_prob(actions)
-                advantages = batch.advantages
-                if self.normalize_advantage and len(advantages) > 1:
-                    advantages = (advantages - advantages.mean()) / (advantages.std() + 1e-8)
+                log_prob = dist.log_prob(self._policy_actions(batch))
+                advantages = self._normalised_advantages(batch)
                 log_ratio = log_prob - batch.old_log_prob
                 ratio = th.exp(log_ratio)
                 surrogate = th.min(advantages * ratio, advantages * th.clamp(ratio, 1 - clip_range, 1 + clip_range))
@@ -534,6 +529,19 @@ class RiskAwareOnPolicyAlgorithm(OnPolicyAlgorithm):
         if hasattr(policy, "log_std"):
             logs["train/std"] = float(th.exp(policy.log_std).mean().item())
         return logs
+
+    def _policy_actions(self, batch: ChunkSamples) -> th.Tensor:
+        """The batch's actions as the action distribution takes them (indices for Discrete)."""
+        if isinstance(self.action_space, spaces.Discrete):
+            return batch.actions.long().flatten()
+        return batch.actions
+
+    def _normalised_advantages(self, batch: ChunkSamples) -> th.Tensor:
+        """The batch's risk-adjusted advantages, standardised when ``normalize_advantage``."""
+        advantages = batch.advantages
+        if self.normalize_advantage and len(advantages) > 1:
+            advantages = (advantages - advantages.mean()) / (advantages.std() + 1e-8)
+        return advantages
 
     # ------------------------------------------------------------------ the update, guarded
     def _critic_phase(self) -> tuple[dict[str, float], float]:

@@ -4,7 +4,7 @@ stored during the rollout, plus the per-step quantities the risk-aware update ne
 from __future__ import annotations
 
 from collections.abc import Callable, Generator
-from typing import NamedTuple
+from typing import Any, NamedTuple
 
 import numpy as np
 import torch as th
@@ -78,6 +78,11 @@ class _ChunkStorageMixin:
         self.risk_advantages = np.zeros((self.buffer_size, self.n_envs), dtype=np.float32)
         self.uncertainty = np.zeros((self.buffer_size, self.n_envs), dtype=np.float32)
         self.bootstrap_weights = np.ones((self.n_heads, self.buffer_size, self.n_envs), dtype=np.float32)
+        self._static_chunks: tuple[int, dict[str, Any]] | None = None
+
+    def compute_returns_and_advantage(self, last_values: th.Tensor, dones: np.ndarray) -> None:
+        super().compute_returns_and_advantage(last_values, dones)  # type: ignore[misc]
+        self._static_chunks = None  # the returns changed
 
     def add_states(self, pos: int, rnn_states: RNNStates) -> None:
         if self.n_state_tensors == 0:
@@ -99,28 +104,43 @@ class _ChunkStorageMixin:
         per_batch = n_chunks if batch_size is None else max(1, batch_size // chunk_len)
         # The global generator, as SB3's buffers: seeded by set_random_seed, so runs are reproducible
         order = np.random.permutation(n_chunks) if shuffle else np.arange(n_chunks)  # noqa: NPY002
-        obs = self._chunked_observations(chunk_len)
-        flat_index = np.arange(self.buffer_size * self.n_envs).reshape(self.buffer_size, self.n_envs)
+        static = self._chunked_rollout(chunk_len)
+        # What the update writes between passes (risk advantages, uncertainty, bootstrap masks) is re-chunked
         arrays = {
-            "actions": to_chunks(self.actions, chunk_len),
-            "old_values": to_chunks(self.values, chunk_len),
-            "old_log_prob": to_chunks(self.log_probs, chunk_len),
+            **static["arrays"],
             "advantages": to_chunks(self.risk_advantages, chunk_len),
-            "returns": to_chunks(self.returns, chunk_len),
             "uncertainty": to_chunks(self.uncertainty, chunk_len),
-            "episode_starts": to_chunks(self.episode_starts, chunk_len),
-            "flat_index": to_chunks(flat_index, chunk_len),
         }
         boot = np.stack([to_chunks(w, chunk_len) for w in self.bootstrap_weights])  # (M, n_chunks, L)
-        # States at the first step of each chunk: (n_chunks, n_state_tensors, n_layers, hidden)
-        if self.n_state_tensors:
-            pi0 = to_chunks(np.moveaxis(self.pi_states, 3, 1), chunk_len)[:, 0]
-            vf0 = to_chunks(np.moveaxis(self.vf_states, 3, 1), chunk_len)[:, 0]
         for start in range(0, n_chunks, per_batch):
             idx = order[start : start + per_batch]
-            yield self._chunk_samples(
-                idx, obs, arrays, boot, pi0 if self.n_state_tensors else None, vf0 if self.n_state_tensors else None
-            )
+            yield self._chunk_samples(idx, static["obs"], arrays, boot, static["pi0"], static["vf0"])
+
+    def _chunked_rollout(self, chunk_len: int) -> dict[str, Any]:
+        """The chunked layout of what the rollout recorded, built once per rollout (per ``chunk_len``): the update
+        asks for chunks many times (every epoch of actor and critic, every KL check)."""
+        if self._static_chunks is not None and self._static_chunks[0] == chunk_len:
+            return self._static_chunks[1]
+        flat_index = np.arange(self.buffer_size * self.n_envs).reshape(self.buffer_size, self.n_envs)
+        static: dict[str, Any] = {
+            "obs": self._chunked_observations(chunk_len),
+            "arrays": {
+                "actions": to_chunks(self.actions, chunk_len),
+                "old_values": to_chunks(self.values, chunk_len),
+                "old_log_prob": to_chunks(self.log_probs, chunk_len),
+                "returns": to_chunks(self.returns, chunk_len),
+                "episode_starts": to_chunks(self.episode_starts, chunk_len),
+                "flat_index": to_chunks(flat_index, chunk_len),
+            },
+            "pi0": None,
+            "vf0": None,
+        }
+        if self.n_state_tensors:
+            # States at the first step of each chunk: (n_chunks, n_state_tensors, n_layers, hidden)
+            static["pi0"] = to_chunks(np.moveaxis(self.pi_states, 3, 1), chunk_len)[:, 0]
+            static["vf0"] = to_chunks(np.moveaxis(self.vf_states, 3, 1), chunk_len)[:, 0]
+        self._static_chunks = (chunk_len, static)
+        return static
 
     def _chunk_samples(
         self,

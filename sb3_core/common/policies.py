@@ -7,7 +7,7 @@ The gate of CORE commits or rolls back the actor alone; the critic keeps learnin
 
 from __future__ import annotations
 
-from typing import Any, NamedTuple
+from typing import Any
 
 import numpy as np
 import torch as th
@@ -26,14 +26,6 @@ from torch import nn
 
 from sb3_core.common.ensemble import EnsembleQ
 from sb3_core.common.recurrent import RNN_TYPES, RecurrentEncoder, RNNState
-
-
-class ChunkEvaluation(NamedTuple):
-    values: th.Tensor
-    log_prob: th.Tensor
-    entropy: th.Tensor | None
-    distribution: Distribution
-    critic_latent: th.Tensor
 
 
 class RecurrentEnsemblePolicy(ActorCriticPolicy):
@@ -327,22 +319,6 @@ class RecurrentEnsemblePolicy(ActorCriticPolicy):
         self, obs: th.Tensor | dict[str, th.Tensor], state: RNNState, episode_starts: th.Tensor
     ) -> th.Tensor:
         return self._encode_chunks(self._features(obs, "vf"), self.critic_encoder, state, episode_starts)
-
-    def evaluate_chunks(
-        self,
-        obs: th.Tensor | dict[str, th.Tensor],
-        actions: th.Tensor,
-        rnn_states: RNNStates,
-        episode_starts: th.Tensor,
-    ) -> ChunkEvaluation:
-        """Values, log-likelihoods and entropy for a batch of chunks (flattened chunk-major)."""
-        distribution = self.actor_distribution_chunks(obs, rnn_states.pi, episode_starts)
-        critic_latent = self.critic_latent_chunks(obs, rnn_states.vf, episode_starts)
-        if isinstance(self.action_space, spaces.Discrete):
-            actions = actions.long().flatten()
-        log_prob = distribution.log_prob(actions)
-        values = self.value_from_latent(critic_latent).flatten()
-        return ChunkEvaluation(values, log_prob, distribution.entropy(), distribution, critic_latent)
 
     # ------------------------------------------------------------------ SB3 prediction API
     def _predict(  # type: ignore[override]

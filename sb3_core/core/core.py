@@ -440,7 +440,7 @@ class CORE(RiskAwareOnPolicyAlgorithm):
             self.load_actor_state(self._committed_actor)
             self._incumbent_cache = incumbent if self._cache_incumbent else None
             if decision == "rollback":
-                self.pivot_scale = max(self.pivot_min_scale, self.pivot_scale * self.pivot_factor)
+                self._pivot_after_rollback()
 
         self._account_gate_steps(gate_steps)
         self.gate_counts[decision] += 1
@@ -468,7 +468,7 @@ class CORE(RiskAwareOnPolicyAlgorithm):
         else:
             assert self._committed_actor is not None
             self.load_actor_state(self._committed_actor)
-            self.pivot_scale = max(self.pivot_min_scale, self.pivot_scale * self.pivot_factor)
+            self._pivot_after_rollback()
         self.gate_counts[decision] += 1
         nan = float("nan")
         scores = dict(
@@ -483,6 +483,10 @@ class CORE(RiskAwareOnPolicyAlgorithm):
         )
         record = self._make_record(decision, reason, scores, None, None, nan, u_rollout, kl, epsilon, backtracks, 0, [])
         self._emit(record)
+
+    def _pivot_after_rollback(self) -> None:
+        """The bounded pivot of Algorithm 1's rollback branch: a smaller step and trust region next time."""
+        self.pivot_scale = max(self.pivot_min_scale, self.pivot_scale * self.pivot_factor)
 
     def _account_gate_steps(self, steps: int) -> None:
         self.total_gate_env_steps += steps
@@ -560,7 +564,7 @@ class CORE(RiskAwareOnPolicyAlgorithm):
         self.logger.record("gate/promotions", record.promotions)
         self.logger.record("gate/monitors", record.monitors)
         self.logger.record("gate/rollbacks", record.rollbacks)
-        self.logger.record("gate/promotion_rate", self.gate_counts["promote"] / total)
+        self.logger.record("gate/promotion_rate", self.promotion_rate)
         self.logger.record("gate/rollback_rate", self.gate_counts["rollback"] / total)
         self.logger.record("gate/env_steps", record.gate_env_steps)
         self.logger.record("gate/total_env_steps", record.total_gate_env_steps)

@@ -7,7 +7,6 @@ from functools import partial
 from typing import Any, ClassVar, TypeVar
 
 import torch as th
-from gymnasium import spaces
 from sb3_contrib.common.recurrent.type_aliases import RNNStates
 from sb3_contrib.common.utils import conjugate_gradient_solver, flat_grad
 from stable_baselines3.common.type_aliases import GymEnv, MaybeCallback, Schedule
@@ -250,10 +249,8 @@ class TRPOU(RiskAwareOnPolicyAlgorithm):
         :return: the logs of the step
         """
         batch = self._actor_batch()
-        actions = batch.actions.long().flatten() if isinstance(self.action_space, spaces.Discrete) else batch.actions
-        advantages = batch.advantages
-        if self.normalize_advantage and len(advantages) > 1:
-            advantages = (advantages - advantages.mean()) / (advantages.std() + 1e-8)
+        actions = self._policy_actions(batch)
+        advantages = self._normalised_advantages(batch)
         params = self.policy.actor_parameters()
 
         # cuDNN's RNN kernels have no double backward; the Fisher-vector product needs one
