@@ -3,7 +3,7 @@
 RL-Zoo has no plugin entry point. Its scripts build ``--algo`` choices from ``list(ALGOS.keys())`` when they are
 called, and every zoo module shares the one ``rl_zoo3.utils.ALGOS`` dict (and the one ``HYPERPARAMS_SAMPLER`` /
 ``HYPERPARAMS_CONVERTER`` dicts of ``rl_zoo3.hyperparams_opt``). :func:`register` therefore updates those dicts in
-place, before the zoo's ``train()`` / ``enjoy()`` run, and wraps four methods of ``ExperimentManager`` (in place,
+place, before the zoo's ``train()`` / ``enjoy()`` run, and wraps three methods of ``ExperimentManager`` (in place,
 once; the zoo's own algorithms keep their behaviour except for the default file on sb3_core ids):
 
 - ``__init__``: without ``--conf-file``, our algorithms read ``<repo>/hyperparams/<algo>.yml``, and so do
@@ -12,9 +12,10 @@ once; the zoo's own algorithms keep their behaviour except for the default file 
   (:mod:`zoo_plugin.validation`); ``gate_kwargs`` / ``gate_env_kwargs`` may be ``"dict(...)"`` strings like
   ``policy_kwargs``; ``normalize_kwargs`` is passed to ``VecNormalize`` (the zoo would hand it to the model);
 - ``_preprocess_action_noise`` (right after the training env exists): the policy is built once for the env's
-  spaces; CORE's gate gets the entry's ``env_wrapper`` (its matched envs are plain ``gym.make`` otherwise);
-- ``_load_pretrained_agent`` (``-i``): hyperparameters the zoo passes to ``load`` reach properties
-  (TRPO-U's ``n_critic_updates``) and CORE's gate profile is rebuilt from ``gate_profile`` / ``gate_kwargs``.
+  spaces; CORE's gate gets the entry's ``env_wrapper`` (its matched envs are plain ``gym.make`` otherwise).
+
+Hyperparameters given with ``-i`` reach the loaded model through the algorithms' own ``load`` (CORE re-derives
+its gate profile, TRPO-U takes ``n_critic_updates``), not through the plugin.
 
 It also replaces ``rl_zoo3.exp_manager.TrialEvalCallback`` with
 :class:`~zoo_plugin.callbacks.GateAwareTrialEvalCallback` (the same for every model but CORE, whose trials get a
@@ -138,7 +139,6 @@ def register() -> list[str]:
     _patch(ExperimentManager, "__init__", _wrap_init)
     _patch(ExperimentManager, "_preprocess_hyperparams", _wrap_preprocess_hyperparams)
     _patch(ExperimentManager, "_preprocess_action_noise", _wrap_preprocess_action_noise)
-    _patch(ExperimentManager, "_load_pretrained_agent", _wrap_load_pretrained_agent)
     return sorted(algorithms)
 
 
@@ -224,33 +224,6 @@ class GateEnvFactory:
         return f"GateEnvFactory({self.env_id!r}, {self.env_kwargs!r}, {self.env_wrapper!r})"
 
 
-def _refresh_after_load(model: Any, overrides: Mapping[str, Any]) -> None:
-    """Make hyperparameters given to ``load`` effective: SB3's ``load`` writes them into ``__dict__``, which
-    bypasses properties and everything ``__init__`` derives from them."""
-    cls = type(model)
-    for key, value in overrides.items():
-        attribute = inspect.getattr_static(cls, key, None)
-        if isinstance(attribute, property) and attribute.fset is not None:
-            model.__dict__.pop(key, None)
-            setattr(model, key, value)
-    profile_given = "gate_profile" in overrides or "gate_kwargs" in overrides
-    if hasattr(model, "gate_profile") and (profile_given or isinstance(model.gate_profile, str)):
-        from sb3_core.common import gate as gate_math
-
-        base = overrides.get("gate_profile", model.gate_profile)
-        profile = gate_math.get_gate_profile(base, **dict(model.gate_kwargs or {}))
-        model.gate_profile = profile
-        # A matched seed set drawn for the old profile (gate_seed_refresh="promote") is drawn anew
-        model._gate_seeds = None
-        model._incumbent_cache = None
-        window = getattr(model, "gate_window", None)
-        if window is not None and window.maxlen != profile.window:
-            fresh = gate_math.GateWindow.from_profile(profile)
-            for score in window.values()[-profile.window :]:
-                fresh.push(score)
-            model.gate_window = fresh
-
-
 # ------------------------------------------------------------------------------------------------- wrappers
 
 
@@ -323,15 +296,3 @@ def _wrap_preprocess_action_noise(original: Callable[..., Any]) -> Callable[...,
         return result
 
     return _preprocess_action_noise
-
-
-def _wrap_load_pretrained_agent(original: Callable[..., Any]) -> Callable[..., Any]:
-    @functools.wraps(original)
-    def _load_pretrained_agent(self: Any, hyperparams: dict[str, Any], env: Any) -> Any:
-        overrides = {k: v for k, v in hyperparams.items() if k not in ("policy", "policy_kwargs")}
-        model = original(self, hyperparams, env)
-        if _ours(self) is not None:
-            _refresh_after_load(model, overrides)
-        return model
-
-    return _load_pretrained_agent
