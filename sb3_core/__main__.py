@@ -9,7 +9,6 @@ Usage::
 from __future__ import annotations
 
 import argparse
-import json
 import os
 import sys
 import time
@@ -34,6 +33,7 @@ def demo(args: argparse.Namespace) -> int:
 
     import sb3_core.envs  # noqa: F401  (registers the shifted ids)
     from sb3_core import CORE, GateLogCallback, matched_evaluate
+    from sb3_core.common.callbacks import read_gate_log
     from sb3_core.common.risk import cvar
 
     th.set_num_threads(1)
@@ -57,7 +57,7 @@ def demo(args: argparse.Namespace) -> int:
     start = time.perf_counter()
     model.learn(args.timesteps, callback=GateLogCallback(log_path), progress_bar=False)
     elapsed = time.perf_counter() - start
-    rows = [json.loads(line) for line in open(log_path, encoding="utf-8") if line.strip()]
+    rows = read_gate_log(log_path)
     print(f"\nGate decisions ({log_path}):")
     print("iter    steps  decision     base  penalty observed  tau_yel  tau_grn  pivot")
     for row in rows:
