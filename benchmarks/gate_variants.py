@@ -40,27 +40,15 @@ VARIANTS: dict[str, dict[str, Any]] = {
 def run_one(variant: str, seed: int, budget: int) -> dict[str, Any]:
     warnings.filterwarnings("ignore")
     import torch as th
+    from learning_pendulum import hyperparameters  # the sibling script: the same recipe as the learning sweep
     from stable_baselines3.common.env_util import make_vec_env
-    from torch import nn
 
     import sb3_core.envs  # noqa: F401
     from sb3_core import CORE, matched_evaluate
 
     th.set_num_threads(1)
-    policy_kwargs = dict(lstm_hidden_size=64, net_arch=dict(pi=[64], vf=[64]), activation_fn=nn.ReLU, ortho_init=False)
     env = make_vec_env(ENV_ID, n_envs=4, seed=seed)
-    model = CORE(
-        "MlpLstmPolicy",
-        env,
-        n_steps=256,
-        batch_size=256,
-        gamma=0.9,
-        learning_rate=1e-3,
-        n_epochs=10,
-        seed=seed,
-        policy_kwargs=policy_kwargs,
-        **VARIANTS[variant],
-    )
+    model = CORE("MlpLstmPolicy", env, seed=seed, **{**hyperparameters("CORE"), **VARIANTS[variant]})
     start = time.perf_counter()
     model.learn(budget)
     elapsed = time.perf_counter() - start
