@@ -221,6 +221,7 @@ class CORE(RiskAwareOnPolicyAlgorithm):
         self._gate_pool: MatchedEnvPool | None = None
         self._callback_root: BaseCallback | None = None
         self._stop_requested = False
+        self._last_surrogate_gain = float("nan")
 
     def _adapt_gate_state_to_profile(self) -> None:
         """After a load with another profile: a window of the new length (most recent scores kept), and a fresh
@@ -267,6 +268,7 @@ class CORE(RiskAwareOnPolicyAlgorithm):
             logs.update(self._clipped_surrogate_update(clip_range, beta, early_stop_kl=epsilon))
             kl, backtracks = self._enforce_trust_region(theta_k, reference, epsilon)
             logs.update({"train/kl_to_incumbent": kl, "train/trust_region_backtracks": float(backtracks)})
+            logs["gate/surrogate_gain_per_step"] = self._surrogate_gain()
             logs["gate/u_rollout"] = u_rollout
             return logs
 
@@ -274,6 +276,7 @@ class CORE(RiskAwareOnPolicyAlgorithm):
         kl = logs.get("train/kl_to_incumbent", 0.0)
         backtracks = int(logs.get("train/trust_region_backtracks", 0))
         u_rollout = logs.get("gate/u_rollout", float("nan"))
+        self._last_surrogate_gain = logs.get("gate/surrogate_gain_per_step", float("nan"))
         logs["train/trust_region_epsilon"] = epsilon
         for key, value in logs.items():
             self.logger.record(key, value)
@@ -530,6 +533,9 @@ class CORE(RiskAwareOnPolicyAlgorithm):
             incumbent_mean_return=float(np.mean(incumbent.returns)) if incumbent is not None else nan,
             score_scale=scale,
             kl=kl,
+            surrogate_gain=(
+                self._last_surrogate_gain * float(np.mean(candidate.lengths)) / scale if candidate is not None else nan
+            ),
             kl_bound=epsilon,
             backtracks=backtracks,
             pivot_scale=self.pivot_scale,
