@@ -46,3 +46,140 @@ def test_cohens_d_and_holm_by_hand() -> None:
 def test_bad_pairs_raise(a, b) -> None:
     with pytest.raises(ValueError):
         paired_permutation_test(a, b)
+
+
+# ------------------------------------------------------------------------------------------------------------
+# summaries, Delta J_lambda, aggregates, budget parity, interaction residual
+
+from sb3_core.evidence.stats import (  # noqa: E402
+    PAPER_LAMBDA,
+    aggregate_estimates,
+    budget_parity,
+    compare_paired,
+    delta_j_lambda,
+    interaction_residual,
+    iqm,
+    minmax_normalize,
+    performance_profile,
+    rliable_compat,
+    summary,
+    t_interval,
+)
+
+
+def test_summary_by_hand_and_ci_against_scipy() -> None:
+    s = summary([4.0, 1.0, 3.0, 2.0, 5.0])
+    # k = ceil(0.4 * 5) = 2 lowest seeds: (1 + 2) / 2
+    assert (s.n, s.mean, s.worst, s.cvar) == (5, 3.0, 1.0, 1.5)
+    lo, hi = scipy_stats.t.interval(0.95, 4, loc=3.0, scale=scipy_stats.sem([4.0, 1.0, 3.0, 2.0, 5.0]))
+    assert (s.ci_low, s.ci_high) == (pytest.approx(lo), pytest.approx(hi))
+    assert s.ci_half_width == pytest.approx((hi - lo) / 2)
+    assert np.isnan(t_interval([1.0])[0]) and np.isnan(summary([1.0]).sd)
+    with pytest.raises(ValueError):
+        summary([])
+
+
+def test_delta_j_lambda_by_hand() -> None:
+    c, b = [1.0, 2.0, 3.0, 4.0], [0.0, 0.0, 2.0, 2.0]
+    # Delta mean = 2.5 - 1 = 1.5; CVaR_40 (k = 2): 1.5 - 0 = 1.5 -> 1.5 + 0.95 * 1.5
+    assert PAPER_LAMBDA == 0.95
+    assert delta_j_lambda(c, b) == pytest.approx(1.5 + 0.95 * 1.5)
+    assert delta_j_lambda(c, b, lam=0.0) == pytest.approx(1.5)
+    cmp = compare_paired(c, b, lam=0.5)
+    assert (cmp.n, cmp.delta_mean, cmp.delta_worst, cmp.delta_cvar) == (4, 1.5, 1.0, 1.5)
+    assert cmp.delta_j == pytest.approx(1.5 + 0.5 * 1.5)
+    assert cmp.p_value == paired_permutation_test(c, b) and cmp.cohens_d == paired_cohens_d(c, b)
+    with pytest.raises(ValueError):
+        delta_j_lambda([1.0, 2.0], [1.0])
+
+
+def test_minmax_normalize_per_task() -> None:
+    out = minmax_normalize({"a": {"x": [0.0, 10.0], "y": [5.0]}, "b": {"x": [3.0, 3.0], "y": [3.0]}})
+    np.testing.assert_allclose(out["a"]["x"], [0.0, 1.0])
+    np.testing.assert_allclose(out["a"]["y"], [0.5])
+    np.testing.assert_allclose(out["b"]["x"], [0.5, 0.5])  # constant task -> 0.5
+
+
+def test_iqm_by_hand() -> None:
+    # 8 entries: cut floor(0.25 * 8) = 2 from each end -> mean(3, 4, 5, 6)
+    assert iqm(np.arange(1.0, 9.0).reshape(4, 2)) == pytest.approx(4.5)
+    # an outlier does not move the IQM
+    assert iqm([1.0, 2.0, 3.0, 1000.0]) == pytest.approx(2.5)
+
+
+def _rliable_direct(arr: np.ndarray, func, seed: int, reps: int):
+    # rliable draws its resampling indices from numpy's global generator: seed it as aggregate_estimates does
+    with rliable_compat() as library:
+        state = np.random.get_state()  # noqa: NPY002
+        np.random.seed(seed)  # noqa: NPY002
+        try:
+            return library.get_interval_estimates({"m": arr}, func, reps=reps, random_state=np.random.RandomState(seed))
+        finally:
+            np.random.set_state(state)  # noqa: NPY002
+
+
+def test_aggregate_estimates_match_rliable_directly() -> None:
+    from rliable import metrics
+
+    rng = np.random.default_rng(5)
+    scores = {"core": rng.uniform(size=(5, 3)), "ppo": rng.uniform(size=(4, 3))}
+    ours = aggregate_estimates(scores, reps=300, seed=7)
+    for method, arr in scores.items():
+        points, cis = _rliable_direct(
+            arr, lambda x: np.array([metrics.aggregate_iqm(x), metrics.aggregate_mean(x)]), seed=7, reps=300
+        )
+        assert ours[method]["iqm"].point == pytest.approx(iqm(arr))
+        assert ours[method]["mean"].point == pytest.approx(arr.mean())
+        np.testing.assert_allclose([ours[method]["iqm"].low, ours[method]["iqm"].high], cis["m"][:, 0])
+        np.testing.assert_allclose([ours[method]["mean"].low, ours[method]["mean"].high], cis["m"][:, 1])
+        assert ours[method]["iqm"].low <= ours[method]["iqm"].point <= ours[method]["iqm"].high
+    # deterministic, independent of the other methods present, and the global generator is left alone
+    np.random.seed(123)  # noqa: NPY002
+    before = np.random.get_state()[1].copy()  # noqa: NPY002
+    again = aggregate_estimates({"ppo": scores["ppo"]}, reps=300, seed=7)
+    assert again["ppo"] == ours["ppo"]
+    np.testing.assert_array_equal(np.random.get_state()[1], before)  # noqa: NPY002
+
+
+def test_performance_profile_matches_rliable() -> None:
+    arr = np.random.default_rng(2).uniform(size=(4, 2))
+    taus = np.linspace(0, 1, 11)
+    prof = performance_profile({"m": arr}, taus=taus, reps=200, seed=3)
+    np.testing.assert_allclose(prof.profiles["m"], [(arr > t).mean() for t in taus])
+    with rliable_compat() as library:
+        state = np.random.get_state()  # noqa: NPY002
+        np.random.seed(3)  # noqa: NPY002
+        _, cis = library.create_performance_profile({"m": arr}, taus, reps=200)
+        np.random.set_state(state)  # noqa: NPY002
+    np.testing.assert_allclose(prof.lows["m"], cis["m"][0])
+    np.testing.assert_allclose(prof.highs["m"], cis["m"][1])
+
+
+def _run(task: str, method: str, total: int, gate: int = 0) -> dict:
+    return {
+        "task": task,
+        "method": method,
+        "budget": 1000,
+        "env_steps": {"total": total, "train": total - gate, "gate": gate},
+    }
+
+
+def test_budget_parity_flags() -> None:
+    runs = [_run("t", "core", 1000, 400), _run("t", "core", 1020, 500), _run("t", "ppo", 1000), _run("u", "ppo", 5)]
+    audit = budget_parity(runs)
+    core = audit.per_task["t"]["core"]
+    assert (core["total"].mean, core["total"].min, core["total"].max) == (1010.0, 1000.0, 1020.0)
+    assert core["gate"].mean == 450.0 and core["train"].mean == 560.0
+    assert audit.rel_delta["t"] == pytest.approx(10 / 1010) and audit.rel_delta["u"] == 0.0
+    assert audit.flag == "PASS" and audit.budget["t"]["core"] == [1000]
+    assert budget_parity(runs + [_run("t", "trpo_u", 1200)]).flag == "WARN"
+
+
+def test_interaction_residual_by_hand() -> None:
+    full, ng, nh, both = [4.0, 5.0, 6.0], [3.0, 3.0, 3.0], [2.0, 2.0, 2.0], [1.0, 2.0, 3.0]
+    res = interaction_residual(full, ng, nh, both)
+    np.testing.assert_allclose(res.per_seed, [0.0, 2.0, 4.0])
+    assert res.mean == pytest.approx(2.0) and res.n == 3
+    assert res.p_value == paired_permutation_test([0.0, 2.0, 4.0], [0.0, 0.0, 0.0])
+    with pytest.raises(ValueError):
+        interaction_residual(full, ng, nh, [1.0])
