@@ -1,0 +1,880 @@
+"""Sweeps: suite x methods x seeds x budget, each run trained then evaluated on held-out matched seeds.
+
+A sweep is a declarative spec (a YAML file, see :class:`SweepSpec`). Every run trains one method on one task
+for ``budget`` environment steps (CORE's gate steps included: budget parity) with the method's RL-Zoo
+hyperparameters from ``hyperparams/<algo>.yml``, then evaluates the final policy on the suite's held-out
+matched seeds under each of the suite's shift presets (deterministic actions, the same episodes for every
+method). Each run leaves one JSON file (schema 1, :func:`write_result`) written atomically, so a killed sweep
+resumed with the same command skips what finished and redoes what did not.
+
+Backends: ``local`` (one fresh process per run, at most ``workers`` at a time, one torch thread each: a run
+that crashes, even by a signal, is recorded as failed and the others go on) and ``ray`` (one Ray task per run;
+``address`` joins a cluster, none starts Ray on the local cores). The same result files come out of both.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import difflib
+import json
+import multiprocessing
+import os
+import platform
+import sys
+import tempfile
+import time
+import traceback
+import warnings
+from collections.abc import Callable, Iterable, Mapping, Sequence
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+import yaml
+
+SCHEMA_VERSION = 1
+#: First held-out evaluation seed: far from the training seeds (0, 1, ...) and the gate's draws.
+EVAL_SEED_BASE = 1_000_000
+
+
+class SpecError(ValueError):
+    """A sweep spec that cannot run: names the file and the field, and says what would be valid."""
+
+
+# ----------------------------------------------------------------------------------------------------- suites
+@dataclass(frozen=True)
+class Suite:
+    """A set of tasks with its evaluation protocol.
+
+    :param tasks: training env ids (registered sb3_core ids)
+    :param presets: shift presets of the final evaluation (the ``preset=`` kwarg of our ids)
+    :param primary_preset: the preset of the headline score (the training id's own preset)
+    :param eval_seeds: number of held-out matched seeds per preset
+    :param budget: default environment steps per run
+    :param seeds: default number of training seeds
+    """
+
+    tasks: tuple[str, ...]
+    presets: tuple[str, ...] = ("nominal", "mild", "moderate", "severe", "co-shift")
+    primary_preset: str = "moderate"
+    eval_seeds: int = 20
+    budget: int = 50_000
+    seeds: int = 10
+
+
+def _metaworld(*tasks: str) -> tuple[str, ...]:
+    return tuple(f"sb3_core/MetaWorld-{task}-Shift-v0" for task in tasks)
+
+
+METAWORLD_10 = (
+    "reach-v3",
+    "push-v3",
+    "button-press-v3",
+    "button-press-topdown-v3",
+    "faucet-open-v3",
+    "hammer-v3",
+    "pick-place-v3",
+    "soccer-v3",
+    "peg-insert-side-v3",
+    "push-wall-v3",
+)
+
+#: From cheap to paper scale (DESIGN.md, "Evidence").
+SUITES: dict[str, Suite] = {
+    # CI: seconds per run, two presets
+    "smoke": Suite(
+        tasks=("sb3_core/PendulumNoVel-Shift-v0",), presets=("nominal", "moderate"), eval_seeds=4, budget=2048, seeds=2
+    ),
+    # classic-control partial observation with shift: most of the evidence that fits one machine
+    "fast": Suite(tasks=("sb3_core/PendulumNoVel-Shift-v0",), budget=50_000, seeds=10),
+    "fast-cartpole": Suite(tasks=("sb3_core/CartPoleNoVel-Shift-v0",), budget=50_000, seeds=10),
+    # one machine, about two hours
+    "metaworld-subset": Suite(
+        tasks=_metaworld("reach-v3", "button-press-v3", "faucet-open-v3"),
+        presets=("nominal", "moderate", "severe"),
+        eval_seeds=10,
+        budget=200_000,
+        seeds=3,
+    ),
+    # the paper's ten tasks: a cluster (Ray) lane
+    "metaworld-10": Suite(
+        tasks=_metaworld(*METAWORLD_10), presets=("nominal", "moderate", "severe"), eval_seeds=20, budget=2_000_000
+    ),
+}
+
+
+# ---------------------------------------------------------------------------------------------------- methods
+@dataclass(frozen=True)
+class Method:
+    """A sweep method: an RL-Zoo algorithm with its hyperparameter file and ablation overrides.
+
+    :param zoo_algo: the zoo's algorithm name; its file is ``<hyperparams>/<zoo_algo>.yml``
+    :param overrides: hyperparameters set over the file's entry (the ablation switches)
+    """
+
+    zoo_algo: str
+    overrides: Mapping[str, Any] = field(default_factory=dict)
+
+    @property
+    def algo_class(self) -> type:
+        if self.zoo_algo == "ppo":
+            from stable_baselines3 import PPO
+
+            return PPO
+        if self.zoo_algo == "ppo_lstm":
+            from sb3_contrib import RecurrentPPO
+
+            return RecurrentPPO
+        import sb3_core
+
+        return {"core": sb3_core.CORE, "ppo_cvar": sb3_core.PPOCVaR, "trpo_u": sb3_core.TRPOU}[self.zoo_algo]
+
+
+#: The reference, its ablations (DESIGN.md: full, no-gate, no-robust, no-history, no-history + no-gate) and
+#: the baselines.
+METHODS: dict[str, Method] = {
+    "core": Method("core"),
+    "core_no_gate": Method("core", {"gate": False}),
+    "core_no_robust": Method("core", {"robust": False}),
+    "core_no_history": Method("core", {"policy": "MlpPolicy"}),
+    "core_no_history_no_gate": Method("core", {"policy": "MlpPolicy", "gate": False}),
+    "ppo_cvar": Method("ppo_cvar"),
+    "trpo_u": Method("trpo_u"),
+    "recurrent_ppo": Method("ppo_lstm"),
+    "ppo": Method("ppo"),
+}
+ABLATIONS = ("core", "core_no_gate", "core_no_robust", "core_no_history", "core_no_history_no_gate")
+
+
+# ------------------------------------------------------------------------------------------------------- spec
+@dataclass(frozen=True)
+class SweepSpec:
+    """What to run. Every field but ``suite`` has the suite's default.
+
+    :param suite: a name of :data:`SUITES`
+    :param methods: names of :data:`METHODS` (default: all)
+    :param seeds: training seeds: a count ``n`` (seeds 0..n-1) or a list
+    :param budget: environment steps per run (gate steps included)
+    :param tasks: override of the suite's tasks
+    :param presets: override of the suite's evaluation presets
+    :param eval_seeds: number of held-out matched seeds
+    :param hyperparams: folder of the RL-Zoo files (default: the repository's ``hyperparams/``)
+    :param overrides: per method, hyperparameters set over its entry (``{core: {gate_every: 2}}``)
+    :param name: a label of the sweep
+    """
+
+    suite: str
+    methods: tuple[str, ...] = tuple(METHODS)
+    seeds: tuple[int, ...] = ()
+    budget: int = 0
+    tasks: tuple[str, ...] = ()
+    presets: tuple[str, ...] = ()
+    eval_seeds: int = 0
+    hyperparams: str | None = None
+    overrides: Mapping[str, Mapping[str, Any]] = field(default_factory=dict)
+    name: str = "sweep"
+
+    @classmethod
+    def from_dict(cls, raw: Mapping[str, Any], source: str = "<spec>") -> SweepSpec:
+        """Validate a raw spec (from YAML) and fill in the suite's defaults; raise :class:`SpecError`."""
+
+        def fail(key: str, reason: str) -> SpecError:
+            return SpecError(f"{source}: field '{key}': {reason}")
+
+        if not isinstance(raw, Mapping):
+            raise SpecError(f"{source}: a sweep spec is a mapping of fields, got {type(raw).__name__}")
+        valid = [f.name for f in dataclasses.fields(cls)]
+        for key in raw:
+            if key not in valid:
+                raise fail(str(key), f"unknown field{_did_you_mean(str(key), valid)}; valid fields: {valid}")
+        if "suite" not in raw:
+            raise SpecError(f"{source}: field 'suite' is required; known suites: {sorted(SUITES)}")
+        suite_name = raw["suite"]
+        if suite_name not in SUITES:
+            raise fail("suite", f"unknown suite {suite_name!r}{_did_you_mean(str(suite_name), SUITES)}; "
+                       f"known suites: {sorted(SUITES)}")
+        suite = SUITES[suite_name]
+
+        methods = _name_list(raw.get("methods", list(METHODS)), "methods", fail)
+        for method in methods:
+            if method not in METHODS:
+                raise fail("methods", f"unknown method {method!r}{_did_you_mean(method, METHODS)}; "
+                           f"known methods: {list(METHODS)}")
+        seeds_raw = raw.get("seeds", suite.seeds)
+        if _is_int(seeds_raw):
+            if seeds_raw < 1:
+                raise fail("seeds", f"a count of seeds must be >= 1, got {seeds_raw}")
+            seeds = tuple(range(int(seeds_raw)))
+        elif isinstance(seeds_raw, list) and seeds_raw and all(_is_int(s) and s >= 0 for s in seeds_raw):
+            if len(set(seeds_raw)) != len(seeds_raw):
+                raise fail("seeds", f"seeds must be distinct, got {seeds_raw}")
+            seeds = tuple(int(s) for s in seeds_raw)
+        else:
+            raise fail("seeds", f"a count >= 1 or a non-empty list of integers >= 0, got {seeds_raw!r}")
+        budget = raw.get("budget", suite.budget)
+        if not _is_int(budget) or budget < 1:
+            raise fail("budget", f"must be an integer >= 1 (environment steps), got {budget!r}")
+        eval_seeds = raw.get("eval_seeds", suite.eval_seeds)
+        if not _is_int(eval_seeds) or eval_seeds < 1:
+            raise fail("eval_seeds", f"must be an integer >= 1, got {eval_seeds!r}")
+
+        import gymnasium as gym
+
+        import sb3_core.envs  # noqa: F401  (registers the ids)
+
+        tasks = _name_list(raw.get("tasks", list(suite.tasks)), "tasks", fail)
+        for task in tasks:
+            if task not in gym.registry:
+                ours = [k for k in gym.registry if k.startswith("sb3_core/")]
+                raise fail("tasks", f"unknown task {task!r}{_did_you_mean(task, ours)}; the sb3_core ids are "
+                           "listed in README ('Environment ids')")
+        from sb3_core.envs.shift import PRESETS
+
+        presets = _name_list(raw.get("presets", list(suite.presets)), "presets", fail)
+        for preset in presets:
+            if preset not in PRESETS:
+                raise fail("presets", f"unknown preset {preset!r}; known presets: {list(PRESETS)}")
+        hyperparams = raw.get("hyperparams")
+        if hyperparams is not None and not os.path.isdir(str(hyperparams)):
+            raise fail("hyperparams", f"not a folder: {hyperparams!r}")
+        overrides = raw.get("overrides") or {}
+        if not isinstance(overrides, Mapping):
+            raise fail("overrides", f"a mapping method -> {{hyperparameter: value}}, got {overrides!r}")
+        for method, values in overrides.items():
+            if method not in METHODS:
+                raise fail("overrides", f"unknown method {method!r}{_did_you_mean(str(method), METHODS)}")
+            if not isinstance(values, Mapping):
+                raise fail("overrides", f"overrides of {method!r} must be a mapping, got {values!r}")
+        return cls(
+            suite=suite_name,
+            methods=tuple(methods),
+            seeds=seeds,
+            budget=int(budget),
+            tasks=tuple(tasks),
+            presets=tuple(presets),
+            eval_seeds=int(eval_seeds),
+            hyperparams=None if hyperparams is None else os.path.abspath(str(hyperparams)),
+            overrides={m: dict(v) for m, v in overrides.items()},
+            name=str(raw.get("name", suite_name)),
+        )
+
+    @classmethod
+    def from_file(cls, path: str | os.PathLike[str]) -> SweepSpec:
+        path = os.fspath(path)
+        if not os.path.isfile(path):
+            raise SpecError(f"sweep spec not found: {path}")
+        with open(path, encoding="utf-8") as fh:
+            try:
+                raw = yaml.safe_load(fh)
+            except yaml.YAMLError as error:
+                raise SpecError(f"{path}: not valid YAML: {error}") from error
+        spec = cls.from_dict(raw or {}, source=path)
+        # Hyperparameter folders are relative to the spec file
+        if spec.hyperparams is not None and not os.path.isabs(str(raw.get("hyperparams"))):
+            folder = os.path.join(os.path.dirname(os.path.abspath(path)), str(raw["hyperparams"]))
+            if os.path.isdir(folder):
+                spec = dataclasses.replace(spec, hyperparams=folder)
+        return spec
+
+    def to_dict(self) -> dict[str, Any]:
+        out = dataclasses.asdict(self)
+        for key in ("methods", "seeds", "tasks", "presets"):
+            out[key] = list(out[key])
+        return out
+
+    @property
+    def primary_preset(self) -> str:
+        return SUITES[self.suite].primary_preset
+
+    def runs(self) -> list[RunSpec]:
+        """Every (task, method, seed), seeds outermost so that a partial sweep has whole seeds."""
+        eval_seeds = tuple(range(EVAL_SEED_BASE, EVAL_SEED_BASE + self.eval_seeds))
+        return [
+            RunSpec(
+                task=task,
+                method=method,
+                seed=seed,
+                budget=self.budget,
+                presets=self.presets,
+                primary_preset=self.primary_preset,
+                eval_seeds=eval_seeds,
+                suite=self.suite,
+                hyperparams=self.hyperparams,
+                overrides=dict(self.overrides.get(method, {})),
+            )
+            for seed in self.seeds
+            for task in self.tasks
+            for method in self.methods
+        ]
+
+
+def _is_int(value: Any) -> bool:
+    return isinstance(value, (int, np.integer)) and not isinstance(value, bool)
+
+
+def _did_you_mean(name: str, candidates: Iterable[str]) -> str:
+    close = difflib.get_close_matches(name, list(candidates), n=1, cutoff=0.6)
+    return f" (did you mean {close[0]!r}?)" if close else ""
+
+
+def _name_list(value: Any, key: str, fail: Callable[[str, str], SpecError]) -> list[str]:
+    if isinstance(value, str):
+        value = [value]
+    if not isinstance(value, list) or not value or not all(isinstance(v, str) for v in value):
+        raise fail(key, f"a non-empty list of names, got {value!r}")
+    if len(set(value)) != len(value):
+        raise fail(key, f"names must be distinct, got {value}")
+    return list(value)
+
+
+def task_name(task: str) -> str:
+    """``sb3_core/MetaWorld-reach-v3-Shift-v0`` -> ``reach-v3``; ``sb3_core/PendulumNoVel-Shift-v0`` ->
+    ``PendulumNoVel``."""
+    short = task.split("/")[-1]
+    if short.startswith("MetaWorld-"):
+        short = short[len("MetaWorld-") :]
+        return short.split("-Shift")[0].split("-Nominal")[0]
+    return short.split("-")[0]
+
+
+# ------------------------------------------------------------------------------------------------------- runs
+@dataclass(frozen=True)
+class RunSpec:
+    """One run of a sweep (picklable: it travels to worker processes and Ray tasks)."""
+
+    task: str
+    method: str
+    seed: int
+    budget: int
+    presets: tuple[str, ...]
+    primary_preset: str
+    eval_seeds: tuple[int, ...]
+    suite: str
+    hyperparams: str | None = None
+    overrides: Mapping[str, Any] = field(default_factory=dict)
+
+    @property
+    def run_id(self) -> str:
+        return f"{task_name(self.task)}__{self.method}__seed{self.seed}"
+
+
+def _hyperparams_folder(folder: str | None) -> str:
+    if folder is not None:
+        return folder
+    from zoo_plugin.registration import hyperparams_dir
+
+    return str(hyperparams_dir())
+
+
+def load_entry(run: RunSpec) -> dict[str, Any]:
+    """The run's hyperparameters: the RL-Zoo entry of its task in ``<hyperparams>/<algo>.yml``, the method's
+    ablation switches, then the spec's overrides (later wins). Keys are checked as the zoo plugin checks them."""
+    method = METHODS[run.method]
+    path = os.path.join(_hyperparams_folder(run.hyperparams), f"{method.zoo_algo}.yml")
+    if not os.path.isfile(path):
+        raise SpecError(f"hyperparameter file not found: {path}")
+    with open(path, encoding="utf-8") as fh:
+        entries = yaml.safe_load(fh) or {}
+    if run.task not in entries:
+        raise SpecError(f"{path} has no entry for {run.task!r} (method {run.method!r})")
+    entry = {**entries[run.task], **method.overrides, **run.overrides}
+    from zoo_plugin.validation import EntrySource, check_entry_keys
+
+    namespace = _zoo_namespace()
+    check_entry_keys(EntrySource(method.zoo_algo, path, run.task), entry, method.algo_class, namespace, False)
+    unsupported = sorted({"env_wrapper", "vec_env_wrapper", "frame_stack", "callback"} & set(entry))
+    if unsupported:
+        raise SpecError(f"{path}, entry {run.task!r}: the sweep runner does not apply {unsupported}")
+    return entry
+
+
+def _zoo_namespace() -> dict[str, Any]:
+    import torch as th
+    from torch import nn
+
+    return {"nn": nn, "th": th, "np": np}
+
+
+def _constructor_kwargs(entry: Mapping[str, Any]) -> tuple[str, dict[str, Any]]:
+    """Split an entry into the policy name and constructor kwargs (``*_kwargs`` strings and ``lin_`` schedules
+    evaluated as RL-Zoo evaluates them)."""
+    from rl_zoo3.utils import linear_schedule
+
+    from zoo_plugin.validation import eval_kwargs_string
+
+    kwargs = {k: v for k, v in entry.items() if k not in {"n_timesteps", "n_envs", "normalize", "normalize_kwargs",
+                                                          "env_kwargs", "monitor_kwargs", "policy"}}
+    for key in ("policy_kwargs", "gate_kwargs", "gate_env_kwargs"):
+        if key in kwargs:
+            kwargs[key] = eval_kwargs_string(kwargs[key], _zoo_namespace())
+    for key, value in list(kwargs.items()):
+        if isinstance(value, str) and value.startswith("lin_"):
+            kwargs[key] = linear_schedule(float(value[len("lin_") :]))
+    return str(entry.get("policy", "MlpPolicy")), kwargs
+
+
+def _versions(task: str) -> dict[str, str]:
+    import gymnasium
+    import sb3_contrib
+    import stable_baselines3
+    import torch
+
+    import sb3_core
+
+    out = {
+        "sb3_core": sb3_core.__version__,
+        "stable_baselines3": stable_baselines3.__version__,
+        "sb3_contrib": sb3_contrib.__version__,
+        "torch": torch.__version__,
+        "gymnasium": gymnasium.__version__,
+        "numpy": np.__version__,
+        "python": platform.python_version(),
+    }
+    if "MetaWorld" in task:
+        import metaworld
+        import mujoco
+
+        out["metaworld"] = getattr(metaworld, "__version__", "unknown")
+        out["mujoco"] = mujoco.__version__
+    return out
+
+
+def _json_safe(value: Any) -> Any:
+    if isinstance(value, Mapping):
+        return {str(k): _json_safe(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [_json_safe(v) for v in value]
+    if isinstance(value, (np.integer, np.floating)):
+        return value.item()
+    if isinstance(value, float) and not np.isfinite(value):
+        return None
+    if value is None or isinstance(value, (bool, int, float, str)):
+        return value
+    return repr(value)
+
+
+def execute_run(run: RunSpec, gate_log_dir: str | None = None) -> dict[str, Any]:
+    """Train and evaluate one run; never raises for a failure of the run itself (the record says failed).
+
+    :param run: the run
+    :param gate_log_dir: folder of the CORE gate log while training (a temporary one if None)
+    :return: the result record (schema 1) with the gate log's lines under ``"_gate_log_lines"``
+    """
+    record: dict[str, Any] = {
+        "schema": SCHEMA_VERSION,
+        "run_id": run.run_id,
+        "status": "failed",
+        "suite": run.suite,
+        "task": run.task,
+        "task_name": task_name(run.task),
+        "method": run.method,
+        "algo": None,
+        "seed": run.seed,
+        "budget": run.budget,
+        "config": None,
+        "versions": None,
+        "env_steps": None,
+        "seconds": None,
+        "gate_counts": None,
+        "eval": None,
+        "mean_return": None,
+        "success_rate": None,
+        "curve": None,
+        "gate_log": None,
+        "error": None,
+        "host": platform.node(),
+    }
+    with tempfile.TemporaryDirectory(prefix="sb3_core_run_") as tmp:
+        log_path = os.path.join(gate_log_dir or tmp, f"{run.run_id}.gate.jsonl")
+        try:
+            _train_and_evaluate(run, record, log_path)
+            record["status"] = "ok"
+        except Exception as error:  # noqa: BLE001  (a failed run is a result: recorded, the sweep goes on)
+            record["error"] = {
+                "type": type(error).__name__,
+                "message": str(error),
+                "traceback": traceback.format_exc(),
+            }
+        if os.path.isfile(log_path):
+            with open(log_path, encoding="utf-8") as fh:
+                record["_gate_log_lines"] = [line for line in fh.read().split("\n") if line.strip()]
+    return record
+
+
+def _train_and_evaluate(run: RunSpec, record: dict[str, Any], gate_log_path: str) -> None:
+    warnings.filterwarnings("ignore")
+    import torch as th
+    from stable_baselines3.common.callbacks import BaseCallback, CallbackList
+    from stable_baselines3.common.env_util import make_vec_env
+    from stable_baselines3.common.vec_env import VecNormalize
+
+    import sb3_core.envs  # noqa: F401
+    from sb3_core import GateLogCallback, matched_evaluate
+    from sb3_core.core import CORE
+    from zoo_plugin.validation import eval_kwargs_string
+
+    th.set_num_threads(1)
+    entry = load_entry(run)
+    method = METHODS[run.method]
+    record["algo"] = method.algo_class.__name__
+    record["config"] = _json_safe(entry)
+    record["versions"] = _versions(run.task)
+
+    is_metaworld = "MetaWorld" in run.task
+    monitor_kwargs = {"info_keywords": ("success",)} if is_metaworld else None
+    env = make_vec_env(
+        run.task,
+        n_envs=int(entry.get("n_envs", 1)),
+        seed=run.seed,
+        env_kwargs=eval_kwargs_string(entry.get("env_kwargs"), _zoo_namespace()),
+        monitor_kwargs=monitor_kwargs,
+    )
+    normalize = entry.get("normalize", False)
+    if normalize:
+        norm_kwargs = eval_kwargs_string(normalize, _zoo_namespace()) if isinstance(normalize, str) else {}
+        norm_kwargs = {**norm_kwargs, **(eval_kwargs_string(entry.get("normalize_kwargs"), _zoo_namespace()) or {})}
+        env = VecNormalize(env, **norm_kwargs)
+    policy, kwargs = _constructor_kwargs(entry)
+    model = method.algo_class(policy, env, seed=run.seed, verbose=0, **kwargs)
+
+    curve: dict[str, list[Any]] = {"timesteps": [], "mean_return": [], "success_rate": []}
+
+    class _Curve(BaseCallback):
+        """SB3's rollout/ep_rew_mean (mean of the last 100 training episodes) at the end of every rollout."""
+
+        def _on_step(self) -> bool:
+            return True
+
+        def _on_rollout_end(self) -> None:
+            infos = list(self.model.ep_info_buffer or [])
+            if not infos:
+                return
+            curve["timesteps"].append(int(self.model.num_timesteps))
+            curve["mean_return"].append(float(np.mean([info["r"] for info in infos])))
+            successes = [float(info["success"]) for info in infos if "success" in info]
+            curve["success_rate"].append(float(np.mean(successes)) if successes else None)
+
+    callbacks: list[BaseCallback] = [_Curve()]
+    if isinstance(model, CORE) and model.gate:
+        callbacks.append(GateLogCallback(gate_log_path))
+        record["gate_log"] = f"runs/{run.run_id}.gate.jsonl"
+    start = time.perf_counter()
+    model.learn(run.budget, callback=CallbackList(callbacks))
+    train_seconds = time.perf_counter() - start
+
+    gate_steps = int(getattr(model, "total_gate_env_steps", 0))
+    counts_budget = bool(getattr(model, "gate_counts_budget", False))
+    record["env_steps"] = {
+        "total": int(model.num_timesteps),
+        "train": int(model.num_timesteps) - (gate_steps if counts_budget else 0),
+        "gate": gate_steps,
+    }
+    if isinstance(model, CORE):
+        record["gate_counts"] = dict(model.gate_counts)
+        model.close_gate_envs()
+    record["curve"] = curve if any(v is not None for v in curve["success_rate"]) else {**curve, "success_rate": None}
+
+    # The final matched evaluation: the same held-out seeds for every method, one pass per preset
+    start = time.perf_counter()
+    normalizer = env.normalize_obs if isinstance(env, VecNormalize) else None
+    presets: dict[str, Any] = {}
+    for preset in run.presets:
+        (episodes,) = matched_evaluate(
+            model, run.task, list(run.eval_seeds), deterministic=True, obs_normalizer=normalizer,
+            env_kwargs={"preset": preset},
+        )
+        presets[preset] = {
+            "returns": episodes.returns.tolist(),
+            "successes": episodes.successes.astype(bool).tolist(),
+            "lengths": episodes.lengths.tolist(),
+        }
+    env.close()
+    record["seconds"] = {"train": round(train_seconds, 2), "eval": round(time.perf_counter() - start, 2)}
+    primary = run.primary_preset if run.primary_preset in presets else run.presets[0]
+    record["eval"] = {"seeds": list(run.eval_seeds), "primary_preset": primary, "presets": presets}
+    record["mean_return"] = float(np.mean(presets[primary]["returns"]))
+    record["success_rate"] = float(np.mean(presets[primary]["successes"]))
+
+
+# ---------------------------------------------------------------------------------------------------- results
+def _atomic_write_text(path: str, text: str) -> None:
+    """Temporary file in the same folder, fsync, rename: a kill leaves the old file or the new one."""
+    folder = os.path.dirname(os.path.abspath(path))
+    os.makedirs(folder, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(prefix=".tmp_", suffix=os.path.basename(path), dir=folder)
+    try:
+        with os.fdopen(fd, "w", encoding="utf-8") as fh:
+            fh.write(text)
+            fh.flush()
+            os.fsync(fh.fileno())
+        os.replace(tmp, path)
+    except BaseException:
+        if os.path.exists(tmp):
+            os.unlink(tmp)
+        raise
+
+
+def result_path(results_dir: str | os.PathLike[str], run_id: str) -> str:
+    return os.path.join(os.fspath(results_dir), "runs", f"{run_id}.json")
+
+
+def write_result(results_dir: str | os.PathLike[str], record: dict[str, Any]) -> str:
+    """Write a run's files: the gate log first, the JSON last (its presence marks the run as finished)."""
+    record = dict(record)
+    lines = record.pop("_gate_log_lines", None)
+    if lines is not None and record.get("gate_log"):
+        _atomic_write_text(os.path.join(os.fspath(results_dir), record["gate_log"]), "\n".join(lines) + "\n")
+    path = result_path(results_dir, record["run_id"])
+    _atomic_write_text(path, json.dumps(_json_safe(record), indent=1))
+    return path
+
+
+def read_result(path: str | os.PathLike[str]) -> dict[str, Any] | None:
+    """A run's record, or None when the file is unreadable (it is then redone)."""
+    try:
+        with open(path, encoding="utf-8") as fh:
+            record = json.load(fh)
+    except (OSError, json.JSONDecodeError):
+        return None
+    return record if isinstance(record, dict) and record.get("schema") == SCHEMA_VERSION else None
+
+
+def _run_in_child(run: RunSpec, results_dir: str) -> None:
+    """Body of a local worker process: the child writes its own result (it survives the parent's death)."""
+    write_result(results_dir, execute_run(run))
+
+
+def _ray_task(run: RunSpec) -> dict[str, Any]:
+    return execute_run(run)
+
+
+# ------------------------------------------------------------------------------------------------------ sweep
+@dataclass
+class SweepReport:
+    """What one invocation did."""
+
+    results_dir: str
+    total: int
+    skipped: int
+    ok: list[str] = field(default_factory=list)
+    failed: list[str] = field(default_factory=list)
+    seconds: float = 0.0
+
+
+class _Progress:
+    def __init__(self, todo: int, skipped: int, workers: int, stream: Any) -> None:
+        self.todo, self.done, self.workers, self.stream = todo, 0, workers, stream
+        self.start = time.perf_counter()
+        print(f"{todo} runs to do, {skipped} finished before; {workers} workers", file=stream, flush=True)
+
+    def update(self, record: dict[str, Any]) -> None:
+        self.done += 1
+        elapsed = time.perf_counter() - self.start
+        eta = elapsed / self.done * (self.todo - self.done)
+        if record.get("status") == "ok":
+            status = f"ok, mean return {record['mean_return']:.1f}"
+            if record.get("success_rate") is not None and "MetaWorld" in str(record.get("task")):
+                status += f", success {record['success_rate']:.2f}"
+        else:
+            error = record.get("error") or {}
+            status = f"FAILED: {error.get('type')}: {error.get('message')}"
+        print(
+            f"[{self.done}/{self.todo}] {record['run_id']}: {status}; elapsed {elapsed / 60:.1f} min, "
+            f"ETA {eta / 60:.1f} min",
+            file=self.stream,
+            flush=True,
+        )
+
+
+def run_sweep(
+    spec: SweepSpec,
+    results_dir: str | os.PathLike[str],
+    backend: str = "local",
+    workers: int | None = None,
+    address: str | None = None,
+    retry_failed: bool = False,
+    stream: Any = None,
+) -> SweepReport:
+    """Run every run of ``spec`` that has no result in ``results_dir`` yet.
+
+    :param spec: the sweep
+    :param results_dir: output folder (``spec.yaml``, ``runs/<run_id>.json`` and gate logs)
+    :param backend: ``"local"`` or ``"ray"``
+    :param workers: parallel runs (default: the machine's cores); with Ray and no address, the local cores
+        Ray is started with
+    :param address: Ray cluster address (``ray.init(address=...)``); None starts Ray locally
+    :param retry_failed: run again the runs recorded as failed (by default they are kept and reported)
+    :param stream: where progress goes (default stdout)
+    """
+    if backend not in ("local", "ray"):
+        raise ValueError(f"backend must be 'local' or 'ray', got {backend!r}")
+    workers = int(workers or os.cpu_count() or 1)
+    if workers < 1:
+        raise ValueError(f"workers must be >= 1, got {workers}")
+    stream = stream or sys.stdout
+    results_dir = os.fspath(results_dir)
+    os.makedirs(os.path.join(results_dir, "runs"), exist_ok=True)
+    spec_path = os.path.join(results_dir, "spec.yaml")
+    _check_same_spec(spec, spec_path)
+    _atomic_write_text(spec_path, yaml.safe_dump(spec.to_dict(), sort_keys=False))
+
+    runs = spec.runs()
+    todo, skipped, kept_failed = [], 0, []
+    for run in runs:
+        previous = read_result(result_path(results_dir, run.run_id))
+        if previous is None or (retry_failed and previous["status"] != "ok"):
+            todo.append(run)
+        else:
+            skipped += 1
+            if previous["status"] != "ok":
+                kept_failed.append(run.run_id)
+    if kept_failed:
+        print(f"{len(kept_failed)} failed runs kept (--retry-failed runs them again): {kept_failed}", file=stream)
+    report = SweepReport(results_dir=results_dir, total=len(runs), skipped=skipped)
+    progress = _Progress(len(todo), skipped, workers, stream)
+    start = time.perf_counter()
+    if todo:
+        if backend == "local":
+            _run_local(todo, results_dir, workers, progress, report)
+        else:
+            _run_ray(todo, results_dir, workers, address, progress, report)
+    report.seconds = time.perf_counter() - start
+    print(
+        f"sweep {spec.name}: {len(report.ok)} ok, {len(report.failed)} failed, {skipped} skipped "
+        f"in {report.seconds / 60:.1f} min; results in {results_dir}",
+        file=stream,
+        flush=True,
+    )
+    return report
+
+
+def _check_same_spec(spec: SweepSpec, spec_path: str) -> None:
+    """Resuming into a folder of another sweep would mix results: refuse unless only methods/seeds/tasks grew."""
+    if not os.path.isfile(spec_path):
+        return
+    with open(spec_path, encoding="utf-8") as fh:
+        old = yaml.safe_load(fh) or {}
+    new = spec.to_dict()
+    for key in ("suite", "budget", "presets", "eval_seeds", "hyperparams", "overrides"):
+        if old.get(key) != new.get(key):
+            raise SpecError(
+                f"{spec_path}: this folder holds a sweep with {key}={old.get(key)!r}, the spec says "
+                f"{new.get(key)!r}; use another results folder"
+            )
+
+
+def _record(report: SweepReport, progress: _Progress, record: dict[str, Any]) -> None:
+    (report.ok if record.get("status") == "ok" else report.failed).append(record["run_id"])
+    progress.update(record)
+
+
+def _run_local(todo: Sequence[RunSpec], results_dir: str, workers: int, progress: _Progress,
+               report: SweepReport) -> None:
+    """One fresh process per run (spawned: no state leaks between runs), ``workers`` at a time."""
+    context = multiprocessing.get_context("spawn")
+    pending = list(todo)
+    running: dict[Any, RunSpec] = {}
+    try:
+        while pending or running:
+            while pending and len(running) < workers:
+                run = pending.pop(0)
+                process = context.Process(target=_run_in_child, args=(run, results_dir), name=run.run_id)
+                process.start()
+                running[process] = run
+            time.sleep(0.2)
+            for process in [p for p in running if not p.is_alive()]:
+                run = running.pop(process)
+                process.join()
+                record = read_result(result_path(results_dir, run.run_id))
+                if record is None:
+                    # The child died before writing (a signal, os._exit, out of memory): say so in the result
+                    record = _died_record(run, f"worker process exited with code {process.exitcode} "
+                                               "before writing its result")
+                    write_result(results_dir, record)
+                _record(report, progress, record)
+    finally:
+        for process in running:
+            process.terminate()
+        for process in running:
+            process.join(timeout=10)
+            if process.is_alive():
+                process.kill()
+
+
+def _died_record(run: RunSpec, message: str) -> dict[str, Any]:
+    return {
+        "schema": SCHEMA_VERSION,
+        "run_id": run.run_id,
+        "status": "failed",
+        "suite": run.suite,
+        "task": run.task,
+        "task_name": task_name(run.task),
+        "method": run.method,
+        "seed": run.seed,
+        "budget": run.budget,
+        "error": {"type": "WorkerDied", "message": message, "traceback": ""},
+    }
+
+
+def _run_ray(todo: Sequence[RunSpec], results_dir: str, workers: int, address: str | None,
+             progress: _Progress, report: SweepReport) -> None:
+    """One Ray task per run; the driver writes the results (workers of a cluster need no shared disk)."""
+    try:
+        import ray
+    except ImportError as error:
+        raise ImportError("the ray backend needs Ray: pip install 'sb3_core[distributed]'") from error
+    started_here = not ray.is_initialized()
+    if started_here:
+        # Workers import sb3_core and zoo_plugin from the installed package: install it on every node
+        if address is None:
+            ray.init(num_cpus=workers, include_dashboard=False, log_to_driver=False)
+        else:
+            ray.init(address=address, log_to_driver=False)
+    try:
+        remote = ray.remote(num_cpus=1, max_retries=0)(_ray_task)
+        futures = {remote.remote(run): run for run in todo}
+        remaining = list(futures)
+        while remaining:
+            ready, remaining = ray.wait(remaining, num_returns=1)
+            run = futures[ready[0]]
+            try:
+                record = ray.get(ready[0])
+            except Exception as error:  # noqa: BLE001  (a crashed worker is a failed run)
+                record = _died_record(run, f"Ray task failed: {type(error).__name__}: {error}")
+            write_result(results_dir, record)
+            _record(report, progress, {k: v for k, v in record.items() if k != "_gate_log_lines"})
+    finally:
+        if started_here:
+            ray.shutdown()
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    import argparse
+
+    parser = argparse.ArgumentParser(
+        prog="python -m sb3_core.evidence sweep",
+        description="Run a sweep (resumable: finished runs are skipped).",
+    )
+    parser.add_argument("spec", help="the sweep spec (YAML)")
+    parser.add_argument("--out", required=True, help="results folder")
+    parser.add_argument("--backend", choices=("local", "ray"), default="local")
+    parser.add_argument("--workers", type=int, default=None, help="parallel runs (default: the cores)")
+    parser.add_argument("--address", default=None, help="Ray cluster address (backend ray)")
+    parser.add_argument("--retry-failed", action="store_true", help="run failed runs again")
+    parser.add_argument("--dry-run", action="store_true", help="list the runs and check their hyperparameters")
+    args = parser.parse_args(argv)
+    try:
+        spec = SweepSpec.from_file(args.spec)
+        runs = spec.runs()
+        for run in runs:
+            load_entry(run)  # fail fast: a bad entry is found before the first run starts
+    except (SpecError, ValueError) as error:
+        print(f"error: {error}", file=sys.stderr)
+        return 2
+    if args.dry_run:
+        for run in runs:
+            print(run.run_id)
+        print(f"{len(runs)} runs")
+        return 0
+    report = run_sweep(spec, args.out, args.backend, args.workers, args.address, args.retry_failed)
+    return 0 if not report.failed else 1
