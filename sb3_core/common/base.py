@@ -11,6 +11,8 @@ import io
 import os
 import pathlib
 import pickle
+import time
+import warnings
 import zipfile
 import zlib
 from collections.abc import Callable, Iterable
@@ -27,7 +29,7 @@ from stable_baselines3.common.on_policy_algorithm import OnPolicyAlgorithm
 from stable_baselines3.common.policies import BasePolicy
 from stable_baselines3.common.type_aliases import GymEnv, MaybeCallback, Schedule
 from stable_baselines3.common.utils import explained_variance, obs_as_tensor, update_learning_rate
-from stable_baselines3.common.vec_env import VecEnv
+from stable_baselines3.common.vec_env import SubprocVecEnv, VecEnv, VecEnvWrapper
 
 from sb3_core.common import ensemble_math, risk
 from sb3_core.common.buffers import ChunkedDictRolloutBuffer, ChunkedRolloutBuffer, ChunkSamples
@@ -45,6 +47,18 @@ class CheckpointError(ValueError):
     """A saved model cannot be read (truncated or corrupted file)."""
 
 
+class NonFiniteEnvError(ValueError):
+    """The environment returned a NaN or infinite observation or reward (``nonfinite_env="raise"``)."""
+
+
+class EnvironmentSubprocessError(RuntimeError):
+    """A ``SubprocVecEnv`` worker died (its env raised, or the process exited) during a rollout."""
+
+
+#: What collect_rollouts does with a NaN or infinite observation or reward from the environment
+NONFINITE_ENV_MODES = ("raise", "skip_update")
+
+
 def clone_optimizer_state(state: dict[str, Any]) -> dict[str, Any]:
     """A copy of an optimiser ``state_dict`` that shares no tensor with it (``state_dict`` returns references
     to the live state, which the next ``step`` changes in place)."""
@@ -60,6 +74,42 @@ def clone_optimizer_state(state: dict[str, Any]) -> dict[str, Any]:
 def _require(condition: bool, message: str) -> None:
     if not condition:
         raise ValueError(message)
+
+
+def _describe(path: str | pathlib.Path | io.BufferedIOBase) -> str:
+    return os.fspath(path) if not isinstance(path, io.BufferedIOBase) else repr(path)
+
+
+def _base_vec_env(env: VecEnv) -> VecEnv:
+    while isinstance(env, VecEnvWrapper):
+        env = env.venv
+    return env
+
+
+def _shut_down_subprocess_env(env: SubprocVecEnv) -> list[tuple[int, int | None]]:
+    """After a worker died: stop every worker (the env cannot step in lockstep any more) and mark the env
+    closed, so that nothing is left running and a later ``close()`` does not block on a dead pipe.
+
+    :return: ``(index, exit code)`` of the workers that had died on their own
+    """
+    # EOF on the pipe can arrive a moment before the worker's exit status does
+    deadline = time.monotonic() + 2.0
+    while all(p.is_alive() for p in env.processes) and time.monotonic() < deadline:
+        time.sleep(0.01)
+    dead = [(i, p.exitcode) for i, p in enumerate(env.processes) if not p.is_alive()]
+    for process in env.processes:
+        if process.is_alive():
+            process.terminate()
+    for process in env.processes:
+        process.join(timeout=5.0)
+        if process.is_alive():
+            process.kill()
+            process.join()
+    for remote in env.remotes:
+        remote.close()
+    env.waiting = False
+    env.closed = True
+    return dead
 
 
 class RiskAwareOnPolicyAlgorithm(OnPolicyAlgorithm):
@@ -85,6 +135,9 @@ class RiskAwareOnPolicyAlgorithm(OnPolicyAlgorithm):
     :param bootstrap: ``"poisson"`` or ``"bernoulli"`` masks per transition per head
     :param uncertainty_clip: clamp of the ensemble variance, [0, uncertainty_clip] (the paper uses 5)
     :param normalize_advantage: normalise advantages per minibatch
+    :param nonfinite_env: a NaN or infinite observation or reward from the environment: ``"raise"`` a
+        :class:`NonFiniteEnvError` naming the step and the env index (default), or ``"skip_update"``: warn,
+        finish the rollout and roll its update back (nothing is committed; counted in ``train/nonfinite_events``)
     :param stats_window_size: window of the rollout logging statistics
     :param tensorboard_log: tensorboard log folder
     :param policy_kwargs: keyword arguments of the policy
@@ -132,6 +185,7 @@ class RiskAwareOnPolicyAlgorithm(OnPolicyAlgorithm):
         bootstrap: str = "poisson",
         uncertainty_clip: float = 5.0,
         normalize_advantage: bool = True,
+        nonfinite_env: str = "raise",
         stats_window_size: int = 100,
         tensorboard_log: str | None = None,
         policy_kwargs: dict[str, Any] | None = None,
@@ -159,6 +213,10 @@ class RiskAwareOnPolicyAlgorithm(OnPolicyAlgorithm):
             bootstrap in ("poisson", "bernoulli"), f"bootstrap must be 'poisson' or 'bernoulli', got {bootstrap!r}"
         )
         _require(uncertainty_clip > 0, f"uncertainty_clip must be > 0, got {uncertainty_clip}")
+        _require(
+            nonfinite_env in NONFINITE_ENV_MODES,
+            f"nonfinite_env must be one of {NONFINITE_ENV_MODES}, got {nonfinite_env!r}",
+        )
         action_space = getattr(env, "action_space", None)
         if action_space is not None and not isinstance(action_space, (spaces.Box, spaces.Discrete)):
             raise ValueError(f"action space must be Box or Discrete, got {action_space}")
@@ -207,7 +265,9 @@ class RiskAwareOnPolicyAlgorithm(OnPolicyAlgorithm):
         self.bootstrap = bootstrap
         self.uncertainty_clip = uncertainty_clip
         self.normalize_advantage = normalize_advantage
+        self.nonfinite_env = nonfinite_env
         self._last_rnn_states: RNNStates | None = None
+        self._rollout_nonfinite: str | None = None
         self._last_values_np: np.ndarray | None = None
         self._last_dones_np: np.ndarray | None = None
         if _init_setup_model:
@@ -299,16 +359,24 @@ class RiskAwareOnPolicyAlgorithm(OnPolicyAlgorithm):
         force_reset: bool = True,
         **kwargs: Any,
     ) -> SelfRiskAware:
-        """SB3's ``load``; a truncated or corrupted file raises one :class:`CheckpointError` naming it."""
+        """SB3's ``load``; a truncated or corrupted file raises one :class:`CheckpointError` naming it, an env
+        whose spaces differ from the model's a ValueError that says so before anything is built."""
         try:
             return super().load(path, env, device, custom_objects, print_system_info, force_reset, **kwargs)
         except (ValueError, zipfile.BadZipFile, EOFError, pickle.UnpicklingError, zlib.error, RuntimeError) as error:
+            if isinstance(error, ValueError) and "spaces do not match" in str(error):
+                # SB3's check_for_correct_spaces: "Observation spaces do not match: <saved> != <given>"
+                raise ValueError(
+                    f"cannot load {_describe(path)} with this env: {error} (the model's space comes first). Pass an "
+                    "env with the spaces the model was trained on: the same env id and the same wrappers (velocity "
+                    "removal, frame stacking, action rescaling)"
+                ) from error
             # SB3 turns a damaged zip into ValueError(...) from BadZipFile; other ValueErrors are not about the file
             if isinstance(error, ValueError) and not isinstance(error.__cause__, zipfile.BadZipFile):
                 raise
             raise CheckpointError(
-                f"cannot load {os.fspath(path) if not isinstance(path, io.BufferedIOBase) else path!r}: "
-                f"the checkpoint is truncated or corrupted ({type(error).__name__}: {error})"
+                f"cannot load {_describe(path)}: the checkpoint is truncated or corrupted ({type(error).__name__}: "
+                f"{error})"
             ) from error
 
     def _get_torch_save_params(self) -> tuple[list[str], list[str]]:
@@ -338,6 +406,7 @@ class RiskAwareOnPolicyAlgorithm(OnPolicyAlgorithm):
         self.policy.set_training_mode(False)
         n_steps = 0
         rollout_buffer.reset()
+        self._rollout_nonfinite = None
         callback.on_rollout_start()
         rnn_states = self._last_rnn_states
         dones = self._last_episode_starts
@@ -350,8 +419,11 @@ class RiskAwareOnPolicyAlgorithm(OnPolicyAlgorithm):
             clipped = actions_np
             if isinstance(self.action_space, spaces.Box):
                 clipped = np.clip(actions_np, self.action_space.low, self.action_space.high)
-            new_obs, rewards, dones, infos = env.step(clipped)
+            new_obs, rewards, dones, infos = self._step_env(env, clipped)
             self.num_timesteps += env.num_envs
+            if self._check_env_output(new_obs, rewards, infos, n_steps):
+                # skip_update: a NaN hidden state would outlive the episode (resets multiply by 0)
+                new_states = type(new_states)(*(tuple(s.nan_to_num(0.0, 0.0, 0.0) for s in p) for p in new_states))
             callback.update_locals(locals())
             if not callback.on_step():
                 return False
@@ -383,6 +455,59 @@ class RiskAwareOnPolicyAlgorithm(OnPolicyAlgorithm):
         self._last_dones_np = np.asarray(dones, dtype=bool)
         callback.update_locals(locals())
         callback.on_rollout_end()
+        return True
+
+    def _step_env(self, env: VecEnv, actions: np.ndarray) -> Any:
+        """``env.step``; a ``SubprocVecEnv`` worker that died becomes one clear error naming it."""
+        try:
+            return env.step(actions)
+        except (EOFError, BrokenPipeError, ConnectionResetError) as error:
+            base = _base_vec_env(env)
+            if not isinstance(base, SubprocVecEnv):
+                raise
+            dead = _shut_down_subprocess_env(base)
+            which = ", ".join(f"{i} (exit code {code})" for i, code in dead) or "unknown"
+            raise EnvironmentSubprocessError(
+                f"environment subprocess died during step at timestep {self.num_timesteps}: env index {which}. If "
+                "its env raised, the worker printed the original exception (type, message, traceback) on stderr "
+                "above. The remaining workers were stopped and the env is closed; the policy is the one before "
+                f"this rollout ({type(error).__name__}: {error})"
+            ) from error
+
+    def _check_env_output(self, new_obs: Any, rewards: np.ndarray, infos: list[dict[str, Any]], step: int) -> bool:
+        """Find NaN or infinite observations and rewards of this step; raise or flag the rollout
+        (``nonfinite_env``).
+
+        :return: whether something was non-finite (only with ``"skip_update"``; ``"raise"`` raises)
+        """
+        parts = list(new_obs.values()) if isinstance(new_obs, dict) else [new_obs]
+        problems = []
+        for idx in range(len(rewards)):
+            what = []
+            if any(not np.isfinite(np.asarray(part[idx], dtype=np.float64)).all() for part in parts):
+                what.append("observation")
+            terminal = infos[idx].get("terminal_observation")
+            if terminal is not None:
+                terminal_parts = list(terminal.values()) if isinstance(terminal, dict) else [terminal]
+                if any(not np.isfinite(np.asarray(part, dtype=np.float64)).all() for part in terminal_parts):
+                    what.append("terminal observation")
+            if not np.isfinite(rewards[idx]):
+                what.append(f"reward ({rewards[idx]})")
+            if what:
+                problems.append(f"env index {idx}: non-finite {' and '.join(what)}")
+        if not problems:
+            return False
+        message = (
+            f"the environment returned non-finite values at timestep {self.num_timesteps} (step {step} of the "
+            f"rollout): {'; '.join(problems)}"
+        )
+        if self.nonfinite_env == "raise":
+            raise NonFiniteEnvError(
+                f"{message}. Fix the environment, or pass nonfinite_env='skip_update' to skip such updates"
+            )
+        warnings.warn(f"{message}; the update of this rollout is skipped (nonfinite_env='skip_update')")
+        if self._rollout_nonfinite is None:
+            self._rollout_nonfinite = message
         return True
 
     def _bootstrap_truncations(
@@ -549,6 +674,9 @@ class RiskAwareOnPolicyAlgorithm(OnPolicyAlgorithm):
 
         :return: the logs and the mean uncertainty of the rollout (U^wm)
         """
+        if self._rollout_nonfinite is not None:
+            # nonfinite_env="skip_update": nothing learned from this rollout
+            raise NonFiniteError(self._rollout_nonfinite)
         logs = self._compute_risk_advantages()
         logs.update(self._fit_critic())
         return logs, self._score_uncertainty()
@@ -573,6 +701,11 @@ class RiskAwareOnPolicyAlgorithm(OnPolicyAlgorithm):
             logs = {}
             if self.verbose >= 1:
                 print(f"{type(self).__name__}: {error}; the update is rolled back")
+        except BaseException:
+            # Any other error (or Ctrl-C) half-way through an update: leave the policy as it was, then raise
+            self.load_actor_state(actor_before)
+            self.load_critic_state(critic_before)
+            raise
         logs["train/nonfinite_events"] = float(self.nonfinite_events)
         return logs, nonfinite
 
@@ -681,11 +814,20 @@ class RiskAwareOnPolicyAlgorithm(OnPolicyAlgorithm):
         reset_num_timesteps: bool = True,
         progress_bar: bool = False,
     ) -> SelfRiskAware:
-        return super().learn(
-            total_timesteps=total_timesteps,
-            callback=callback,
-            log_interval=log_interval,
-            tb_log_name=tb_log_name,
-            reset_num_timesteps=reset_num_timesteps,
-            progress_bar=progress_bar,
-        )
+        try:
+            return super().learn(
+                total_timesteps=total_timesteps,
+                callback=callback,
+                log_interval=log_interval,
+                tb_log_name=tb_log_name,
+                reset_num_timesteps=reset_num_timesteps,
+                progress_bar=progress_bar,
+            )
+        except BaseException:
+            # An env (training or gate) that raised, a dead worker, Ctrl-C: the model keeps its committed policy
+            self._restore_committed_policy()
+            raise
+
+    def _restore_committed_policy(self) -> None:
+        """Put the committed policy back after an error interrupted ``learn`` (CORE: its incumbent; here every
+        completed update is committed, and an interrupted one restores itself in ``_guarded_update``)."""

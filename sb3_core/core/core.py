@@ -94,6 +94,7 @@ class CORE(RiskAwareOnPolicyAlgorithm):
         bootstrap: str = "poisson",
         uncertainty_clip: float = 5.0,
         normalize_advantage: bool = True,
+        nonfinite_env: str = "raise",
         gate: bool = True,
         gate_profile: str | gate_math.GateProfile = "default",
         gate_kwargs: dict[str, Any] | None = None,
@@ -180,6 +181,7 @@ class CORE(RiskAwareOnPolicyAlgorithm):
             bootstrap=bootstrap,
             uncertainty_clip=uncertainty_clip,
             normalize_advantage=normalize_advantage,
+            nonfinite_env=nonfinite_env,
             stats_window_size=stats_window_size,
             tensorboard_log=tensorboard_log,
             policy_kwargs=policy_kwargs,
@@ -237,6 +239,11 @@ class CORE(RiskAwareOnPolicyAlgorithm):
 
     def _excluded_save_params(self) -> list[str]:
         return [*super()._excluded_save_params(), "_gate_pool", "_callback_root"]
+
+    def _restore_committed_policy(self) -> None:
+        # An error during a gate evaluation leaves the candidate loaded: the incumbent theta_k is what stays
+        if self._committed_actor is not None:
+            self.load_actor_state(self._committed_actor)
 
     def _init_callback(self, callback: MaybeCallback, progress_bar: bool = False) -> BaseCallback:
         root = super()._init_callback(callback, progress_bar)

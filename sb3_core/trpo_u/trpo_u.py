@@ -98,6 +98,8 @@ class TRPOU(RiskAwareOnPolicyAlgorithm):
     :param bootstrap: ``"poisson"`` or ``"bernoulli"`` masks per transition per head
     :param uncertainty_clip: clamp of the ensemble variance, [0, uncertainty_clip]
     :param normalize_advantage: normalise the advantages over the batch of the actor step
+    :param nonfinite_env: a NaN or infinite observation or reward from the environment: ``"raise"`` an error
+        naming the step and the env index (default), or ``"skip_update"``: warn and roll the rollout's update back
     :param stats_window_size: window of the rollout logging statistics
     :param tensorboard_log: tensorboard log folder
     :param policy_kwargs: keyword arguments of the policy
@@ -136,6 +138,7 @@ class TRPOU(RiskAwareOnPolicyAlgorithm):
         bootstrap: str = "poisson",
         uncertainty_clip: float = 5.0,
         normalize_advantage: bool = True,
+        nonfinite_env: str = "raise",
         stats_window_size: int = 100,
         tensorboard_log: str | None = None,
         policy_kwargs: dict[str, Any] | None = None,
@@ -182,6 +185,7 @@ class TRPOU(RiskAwareOnPolicyAlgorithm):
             bootstrap=bootstrap,
             uncertainty_clip=uncertainty_clip,
             normalize_advantage=normalize_advantage,
+            nonfinite_env=nonfinite_env,
             stats_window_size=stats_window_size,
             tensorboard_log=tensorboard_log,
             policy_kwargs=policy_kwargs,
