@@ -1,8 +1,8 @@
 """``python -m sb3_core.evidence <command>``: the evidence package's commands.
 
-    sweep SPEC --out RESULTS [--backend local|ray] [--workers N] [--address ADDR]   run (or resume) a sweep
-    report RESULTS [--out DIR]                                                      tables and figures
-    calibrate RESULTS... --out FILE                                                 fit c_u and c_0
+sweep SPEC --out RESULTS [--backend local|ray] [--workers N] [--address ADDR]   run (or resume) a sweep
+report RESULTS [--out DIR]                                                      tables and figures
+calibrate RESULTS... --out FILE                                                 fit c_u and c_0
 """
 
 from __future__ import annotations

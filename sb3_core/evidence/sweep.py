@@ -27,6 +27,7 @@ import traceback
 import warnings
 from collections.abc import Callable, Iterable, Mapping, Sequence
 from dataclasses import dataclass, field
+from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -191,15 +192,19 @@ class SweepSpec:
             raise SpecError(f"{source}: field 'suite' is required; known suites: {sorted(SUITES)}")
         suite_name = raw["suite"]
         if suite_name not in SUITES:
-            raise fail("suite", f"unknown suite {suite_name!r}{_did_you_mean(str(suite_name), SUITES)}; "
-                       f"known suites: {sorted(SUITES)}")
+            raise fail(
+                "suite",
+                f"unknown suite {suite_name!r}{_did_you_mean(str(suite_name), SUITES)}; known suites: {sorted(SUITES)}",
+            )
         suite = SUITES[suite_name]
 
         methods = _name_list(raw.get("methods", list(METHODS)), "methods", fail)
         for method in methods:
             if method not in METHODS:
-                raise fail("methods", f"unknown method {method!r}{_did_you_mean(method, METHODS)}; "
-                           f"known methods: {list(METHODS)}")
+                raise fail(
+                    "methods",
+                    f"unknown method {method!r}{_did_you_mean(method, METHODS)}; known methods: {list(METHODS)}",
+                )
         seeds_raw = raw.get("seeds", suite.seeds)
         if _is_int(seeds_raw):
             if seeds_raw < 1:
@@ -226,8 +231,11 @@ class SweepSpec:
         for task in tasks:
             if task not in gym.registry:
                 ours = [k for k in gym.registry if k.startswith("sb3_core/")]
-                raise fail("tasks", f"unknown task {task!r}{_did_you_mean(task, ours)}; the sb3_core ids are "
-                           "listed in README ('Environment ids')")
+                raise fail(
+                    "tasks",
+                    f"unknown task {task!r}{_did_you_mean(task, ours)}; the sb3_core ids are "
+                    "listed in README ('Environment ids')",
+                )
         from sb3_core.envs.shift import PRESETS
 
         presets = _name_list(raw.get("presets", list(suite.presets)), "presets", fail)
@@ -378,10 +386,19 @@ def load_entry(run: RunSpec) -> dict[str, Any]:
     if run.task not in entries:
         raise SpecError(f"{path} has no entry for {run.task!r} (method {run.method!r})")
     entry = {**entries[run.task], **method.overrides, **run.overrides}
-    from zoo_plugin.validation import EntrySource, check_entry_keys
+    from zoo_plugin.validation import EntrySource, HyperparameterError, check_entry_keys
 
-    namespace = _zoo_namespace()
-    check_entry_keys(EntrySource(method.zoo_algo, path, run.task), entry, method.algo_class, namespace, False)
+    try:
+        check_entry_keys(
+            EntrySource(method.zoo_algo, path, run.task), entry, method.algo_class, _zoo_namespace(), False
+        )
+    except HyperparameterError as error:
+        if error.key in run.overrides:
+            raise SpecError(
+                f"bad override '{error.key}' of method '{run.method}' in the sweep spec (over {path}, entry "
+                f"'{run.task}'): {error.reason}"
+            ) from error
+        raise
     unsupported = sorted({"env_wrapper", "vec_env_wrapper", "frame_stack", "callback"} & set(entry))
     if unsupported:
         raise SpecError(f"{path}, entry {run.task!r}: the sweep runner does not apply {unsupported}")
@@ -402,8 +419,11 @@ def _constructor_kwargs(entry: Mapping[str, Any]) -> tuple[str, dict[str, Any]]:
 
     from zoo_plugin.validation import eval_kwargs_string
 
-    kwargs = {k: v for k, v in entry.items() if k not in {"n_timesteps", "n_envs", "normalize", "normalize_kwargs",
-                                                          "env_kwargs", "monitor_kwargs", "policy"}}
+    kwargs = {
+        k: v
+        for k, v in entry.items()
+        if k not in {"n_timesteps", "n_envs", "normalize", "normalize_kwargs", "env_kwargs", "monitor_kwargs", "policy"}
+    }
     for key in ("policy_kwargs", "gate_kwargs", "gate_env_kwargs"):
         if key in kwargs:
             kwargs[key] = eval_kwargs_string(kwargs[key], _zoo_namespace())
@@ -580,7 +600,11 @@ def _train_and_evaluate(run: RunSpec, record: dict[str, Any], gate_log_path: str
     presets: dict[str, Any] = {}
     for preset in run.presets:
         (episodes,) = matched_evaluate(
-            model, run.task, list(run.eval_seeds), deterministic=True, obs_normalizer=normalizer,
+            model,
+            run.task,
+            list(run.eval_seeds),
+            deterministic=True,
+            obs_normalizer=normalizer,
             env_kwargs={"preset": preset},
         )
         presets[preset] = {
@@ -601,7 +625,7 @@ def _atomic_write_text(path: str, text: str) -> None:
     """Temporary file in the same folder, fsync, rename: a kill leaves the old file or the new one."""
     folder = os.path.dirname(os.path.abspath(path))
     os.makedirs(folder, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=".tmp_", suffix=os.path.basename(path), dir=folder)
+    fd, tmp = tempfile.mkstemp(prefix=f".{os.path.basename(path)}.", suffix=".tmp", dir=folder)
     try:
         with os.fdopen(fd, "w", encoding="utf-8") as fh:
             fh.write(text)
@@ -718,6 +742,8 @@ def run_sweep(
     _check_same_spec(spec, spec_path)
     _atomic_write_text(spec_path, yaml.safe_dump(spec.to_dict(), sort_keys=False))
 
+    for stale in Path(results_dir, "runs").glob(".*.tmp"):
+        stale.unlink()  # a write a kill interrupted: the run it belonged to is redone
     runs = spec.runs()
     todo, skipped, kept_failed = [], 0, []
     for run in runs:
@@ -768,8 +794,14 @@ def _record(report: SweepReport, progress: _Progress, record: dict[str, Any]) ->
     progress.update(record)
 
 
-def _run_local(todo: Sequence[RunSpec], results_dir: str, workers: int, progress: _Progress,
-               report: SweepReport) -> None:
+def _run_local(
+    todo: Sequence[RunSpec],
+    results_dir: str,
+    workers: int,
+    progress: _Progress,
+    report: SweepReport,
+    target: Callable[[RunSpec, str], None] = _run_in_child,
+) -> None:
     """One fresh process per run (spawned: no state leaks between runs), ``workers`` at a time."""
     context = multiprocessing.get_context("spawn")
     pending = list(todo)
@@ -778,7 +810,7 @@ def _run_local(todo: Sequence[RunSpec], results_dir: str, workers: int, progress
         while pending or running:
             while pending and len(running) < workers:
                 run = pending.pop(0)
-                process = context.Process(target=_run_in_child, args=(run, results_dir), name=run.run_id)
+                process = context.Process(target=target, args=(run, results_dir), name=run.run_id)
                 process.start()
                 running[process] = run
             time.sleep(0.2)
@@ -788,8 +820,9 @@ def _run_local(todo: Sequence[RunSpec], results_dir: str, workers: int, progress
                 record = read_result(result_path(results_dir, run.run_id))
                 if record is None:
                     # The child died before writing (a signal, os._exit, out of memory): say so in the result
-                    record = _died_record(run, f"worker process exited with code {process.exitcode} "
-                                               "before writing its result")
+                    record = _died_record(
+                        run, f"worker process exited with code {process.exitcode} before writing its result"
+                    )
                     write_result(results_dir, record)
                 _record(report, progress, record)
     finally:
@@ -816,8 +849,14 @@ def _died_record(run: RunSpec, message: str) -> dict[str, Any]:
     }
 
 
-def _run_ray(todo: Sequence[RunSpec], results_dir: str, workers: int, address: str | None,
-             progress: _Progress, report: SweepReport) -> None:
+def _run_ray(
+    todo: Sequence[RunSpec],
+    results_dir: str,
+    workers: int,
+    address: str | None,
+    progress: _Progress,
+    report: SweepReport,
+) -> None:
     """One Ray task per run; the driver writes the results (workers of a cluster need no shared disk)."""
     try:
         import ray

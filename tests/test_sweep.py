@@ -1,0 +1,212 @@
+"""The sweep runner: spec validation, result files, resume after a kill, failed runs, both backends."""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+
+import pytest
+import yaml
+
+from sb3_core.evidence import sweep
+from sb3_core.evidence.sweep import SpecError, SweepSpec
+
+TASK = "sb3_core/PendulumNoVel-Shift-v0"
+# One rollout per run (4 envs x 256 steps), two held-out seeds, one preset: seconds per run
+TINY = dict(suite="smoke", budget=512, eval_seeds=2, presets=["nominal"], seeds=1)
+
+
+def tiny_spec(**fields) -> SweepSpec:
+    return SweepSpec.from_dict({**TINY, **fields})
+
+
+def write_spec(path, **fields) -> str:
+    with open(path, "w", encoding="utf-8") as fh:
+        yaml.safe_dump({**TINY, **fields}, fh)
+    return str(path)
+
+
+# ------------------------------------------------------------------------------------------------- the spec
+def test_spec_fills_the_suites_defaults():
+    spec = SweepSpec.from_dict({"suite": "fast"})
+    suite = sweep.SUITES["fast"]
+    assert spec.tasks == suite.tasks and spec.presets == suite.presets
+    assert spec.seeds == tuple(range(suite.seeds)) and spec.budget == suite.budget
+    assert spec.methods == tuple(sweep.METHODS)
+    runs = spec.runs()
+    assert len(runs) == len(suite.tasks) * suite.seeds * len(sweep.METHODS)
+    assert len({r.run_id for r in runs}) == len(runs)
+    # every run is evaluated on the same held-out seeds, away from the training seeds
+    assert {r.eval_seeds for r in runs} == {tuple(range(sweep.EVAL_SEED_BASE, sweep.EVAL_SEED_BASE + 20))}
+
+
+@pytest.mark.parametrize(
+    "fields, match",
+    [
+        ({"suite": "fats"}, r"field 'suite': unknown suite 'fats' \(did you mean 'fast'\?\)"),
+        ({"suite": "fast", "method": ["core"]}, r"field 'method': unknown field \(did you mean 'methods'\?\)"),
+        ({"suite": "fast", "methods": ["core", "trpo"]}, r"field 'methods': unknown method 'trpo'"),
+        ({"suite": "fast", "tasks": ["sb3_core/Pendulum-Shift-v0"]}, r"field 'tasks': unknown task"),
+        ({"suite": "fast", "presets": ["extreme"]}, r"field 'presets': unknown preset 'extreme'"),
+        ({"suite": "fast", "seeds": 0}, r"field 'seeds'"),
+        ({"suite": "fast", "seeds": [1, 1]}, r"field 'seeds': seeds must be distinct"),
+        ({"suite": "fast", "budget": -5}, r"field 'budget': must be an integer >= 1"),
+        ({"suite": "fast", "overrides": {"cor": {}}}, r"field 'overrides': unknown method 'cor'"),
+        ({"methods": ["core"]}, r"field 'suite' is required"),
+    ],
+)
+def test_bad_spec_fails_fast_naming_the_field(fields, match):
+    with pytest.raises(SpecError, match=match):
+        SweepSpec.from_dict(fields, source="spec.yml")
+
+
+def test_bad_hyperparameter_override_names_file_entry_and_key(tmp_path):
+    spec = tiny_spec(methods=["core"], overrides={"core": {"gate_evry": 2}})
+    with pytest.raises(SpecError, match=r"bad override 'gate_evry' of method 'core'.*did you mean 'gate_every'"):
+        sweep.load_entry(spec.runs()[0])
+    # the command refuses before running anything
+    path = write_spec(tmp_path / "spec.yml", methods=["core"], overrides={"core": {"gate_evry": 2}})
+    assert sweep.main([path, "--out", str(tmp_path / "out")]) == 2
+    assert not (tmp_path / "out").exists()
+
+
+def test_spec_file_errors(tmp_path):
+    with pytest.raises(SpecError, match="sweep spec not found"):
+        SweepSpec.from_file(tmp_path / "missing.yml")
+    bad = tmp_path / "bad.yml"
+    bad.write_text("suite: [fast\n")
+    with pytest.raises(SpecError, match="not valid YAML"):
+        SweepSpec.from_file(bad)
+
+
+def test_ablation_entries_switch_what_they_name():
+    spec = tiny_spec(methods=list(sweep.ABLATIONS))
+    entries = {run.method: sweep.load_entry(run) for run in spec.runs()}
+    assert entries["core"]["policy"] == "MlpLstmPolicy" and entries["core"].get("gate", True) is True
+    assert entries["core_no_gate"]["gate"] is False
+    assert entries["core_no_robust"]["robust"] is False
+    assert entries["core_no_history"]["policy"] == "MlpPolicy"
+    assert entries["core_no_history_no_gate"]["policy"] == "MlpPolicy"
+    assert entries["core_no_history_no_gate"]["gate"] is False
+
+
+# --------------------------------------------------------------------------------------------- running it
+def test_sweep_writes_one_complete_result_per_run_and_resumes(tmp_path):
+    spec = tiny_spec(methods=["core", "ppo"])
+    out = tmp_path / "results"
+    report = sweep.run_sweep(spec, out, workers=2, stream=open(os.devnull, "w"))
+    assert sorted(report.ok) == ["PendulumNoVel__core__seed0", "PendulumNoVel__ppo__seed0"] and not report.failed
+
+    core = json.loads((out / "runs" / "PendulumNoVel__core__seed0.json").read_text())
+    assert core["status"] == "ok" and core["algo"] == "CORE" and core["task"] == TASK
+    steps = core["env_steps"]
+    assert steps["total"] == steps["train"] + steps["gate"] and steps["gate"] > 0 and steps["train"] == 1024
+    assert core["eval"]["seeds"] == [sweep.EVAL_SEED_BASE, sweep.EVAL_SEED_BASE + 1]
+    returns = core["eval"]["presets"]["nominal"]["returns"]
+    assert core["mean_return"] == pytest.approx(sum(returns) / 2)
+    assert core["config"]["policy"] == "MlpLstmPolicy" and core["versions"]["stable_baselines3"]
+    assert sum(core["gate_counts"].values()) == len((out / core["gate_log"]).read_text().splitlines())
+    ppo = json.loads((out / "runs" / "PendulumNoVel__ppo__seed0.json").read_text())
+    assert ppo["env_steps"]["gate"] == 0 and ppo["gate_log"] is None and ppo["gate_counts"] is None
+    assert yaml.safe_load((out / "spec.yaml").read_text())["methods"] == ["core", "ppo"]
+
+    # Same command again: nothing to do, finished files untouched
+    mtime = os.stat(out / "runs" / "PendulumNoVel__ppo__seed0.json").st_mtime_ns
+    again = sweep.run_sweep(spec, out, workers=2, stream=open(os.devnull, "w"))
+    assert again.skipped == 2 and not again.ok
+    assert os.stat(out / "runs" / "PendulumNoVel__ppo__seed0.json").st_mtime_ns == mtime
+    # A torn result (a crash of an older writer, a disk error) is redone
+    (out / "runs" / "PendulumNoVel__ppo__seed0.json").write_text('{"schema": 1, "run_')
+    redo = sweep.run_sweep(spec, out, workers=1, stream=open(os.devnull, "w"))
+    assert redo.ok == ["PendulumNoVel__ppo__seed0"]
+    assert json.loads((out / "runs" / "PendulumNoVel__ppo__seed0.json").read_text())["eval"] == ppo["eval"]
+
+
+def test_resuming_into_another_sweeps_folder_is_refused(tmp_path):
+    sweep.run_sweep(tiny_spec(methods=["ppo"]), tmp_path, workers=1, stream=open(os.devnull, "w"))
+    with pytest.raises(SpecError, match="budget=512.*use another results folder"):
+        sweep.run_sweep(tiny_spec(methods=["ppo"], budget=1024), tmp_path, workers=1)
+
+
+def test_failed_run_is_recorded_with_its_traceback_and_the_sweep_goes_on(tmp_path):
+    spec = tiny_spec(methods=["core", "ppo"], overrides={"core": {"gate_env": "sb3_core/NoSuchEnv-v0"}})
+    report = sweep.run_sweep(spec, tmp_path, workers=2, stream=open(os.devnull, "w"))
+    assert report.failed == ["PendulumNoVel__core__seed0"] and report.ok == ["PendulumNoVel__ppo__seed0"]
+    failed = json.loads((tmp_path / "runs" / "PendulumNoVel__core__seed0.json").read_text())
+    assert failed["status"] == "failed"
+    assert "NoSuchEnv" in failed["error"]["message"] and "Traceback" in failed["error"]["traceback"]
+    # kept on resume unless asked
+    assert sweep.run_sweep(spec, tmp_path, workers=1, stream=open(os.devnull, "w")).skipped == 2
+
+
+def _die(run, results_dir):  # a worker killed by the OS (out of memory, a signal): no Python exception
+    os._exit(3)
+
+
+def test_worker_that_dies_is_recorded_as_failed(tmp_path):
+    runs = tiny_spec(methods=["ppo"]).runs()
+    report = sweep.SweepReport(str(tmp_path), total=1, skipped=0)
+    progress = sweep._Progress(1, 0, 1, open(os.devnull, "w"))
+    sweep._run_local(runs, str(tmp_path), 1, progress, report, target=_die)
+    record = json.loads((tmp_path / "runs" / f"{runs[0].run_id}.json").read_text())
+    assert record["status"] == "failed" and record["error"]["type"] == "WorkerDied"
+    assert "exited with code 3" in record["error"]["message"]
+
+
+def test_killed_sweep_resumes_without_redoing_finished_runs(tmp_path):
+    spec_path = write_spec(tmp_path / "spec.yml", methods=["ppo"], seeds=4)
+    out = tmp_path / "out"
+    command = [sys.executable, "-m", "sb3_core.evidence", "sweep", spec_path, "--out", str(out), "--workers", "1"]
+    process = subprocess.Popen(command, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, start_new_session=True)
+
+    def finished_runs() -> list[str]:
+        return sorted(p.name for p in (out / "runs").glob("*.json")) if (out / "runs").is_dir() else []
+
+    try:
+        deadline = time.time() + 120
+        while not finished_runs() and time.time() < deadline:
+            time.sleep(0.2)
+        finished = finished_runs()
+        assert finished, "no run finished in 120 s"
+    finally:
+        os.killpg(process.pid, signal.SIGKILL)  # the sweep and its worker, mid-run
+        process.wait()
+    mtimes = {name: os.stat(out / "runs" / name).st_mtime_ns for name in finished}
+    done = subprocess.run(command, capture_output=True, text=True, timeout=300)
+    assert done.returncode == 0, done.stderr
+    assert f"{len(finished)} finished before" in done.stdout
+    assert len(list((out / "runs").glob("*.json"))) == 4
+    assert all(os.stat(out / "runs" / name).st_mtime_ns == t for name, t in mtimes.items())
+    assert not list((out / "runs").glob(".*.tmp"))  # a write the kill interrupted leaves no temporary file behind
+
+
+def test_ray_backend_writes_the_same_results_as_the_local_pool(tmp_path):
+    pytest.importorskip("ray")
+    spec = tiny_spec(methods=["core", "ppo"])
+    local = sweep.run_sweep(spec, tmp_path / "local", workers=2, stream=open(os.devnull, "w"))
+    ray_report = sweep.run_sweep(spec, tmp_path / "ray", backend="ray", workers=2, stream=open(os.devnull, "w"))
+    assert sorted(ray_report.ok) == sorted(local.ok)
+    for run_id in local.ok:
+        a = json.loads((tmp_path / "local" / "runs" / f"{run_id}.json").read_text())
+        b = json.loads((tmp_path / "ray" / "runs" / f"{run_id}.json").read_text())
+        assert a["eval"] == b["eval"] and a["env_steps"] == b["env_steps"] and a["config"] == b["config"]
+    log = "runs/PendulumNoVel__core__seed0.gate.jsonl"
+    assert (tmp_path / "ray" / log).read_text() == (tmp_path / "local" / log).read_text()
+
+
+def test_cli_dry_run_lists_runs(tmp_path, capsys):
+    path = write_spec(tmp_path / "spec.yml", methods=["core", "ppo"], seeds=2)
+    assert sweep.main([path, "--out", str(tmp_path / "out"), "--dry-run"]) == 0
+    lines = capsys.readouterr().out.splitlines()
+    assert lines[-1] == "4 runs" and "PendulumNoVel__core__seed1" in lines
+
+
+def test_evidence_cli_lists_commands(capsys):
+    from sb3_core.evidence.__main__ import main
+
+    assert main([]) == 0 and "sweep SPEC" in capsys.readouterr().out
+    assert main(["plot"]) == 2
