@@ -451,11 +451,10 @@ def _versions(task: str) -> dict[str, str]:
         "python": platform.python_version(),
     }
     if "MetaWorld" in task:
-        import metaworld
-        import mujoco
+        from importlib.metadata import version
 
-        out["metaworld"] = getattr(metaworld, "__version__", "unknown")
-        out["mujoco"] = mujoco.__version__
+        out["metaworld"] = version("metaworld")
+        out["mujoco"] = version("mujoco")
     return out
 
 
