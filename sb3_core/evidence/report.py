@@ -1,0 +1,748 @@
+"""The evidence report of a results folder: ``report.md`` plus PNG figures.
+
+``python -m sb3_core.evidence report RESULTS_DIR [--out DIR] [--metric return|success] [--reference core]
+[--lam 0.95]`` reads ``RESULTS_DIR/runs/*.json`` (written by the sweep runner, schema 1) and writes
+``<out>/report.md`` (default ``RESULTS_DIR/report/``) with, per task: the per-method summary over seeds
+(Table III's shape), the paired comparisons of the reference against every other method (Table IV's shape,
+Holm-adjusted over the whole report's family), the scenario matrix, the ablations and their interaction
+residual; then the aggregate over tasks (rliable), the budget-parity audit, the failed runs, and the versions
+and configuration of the runs.
+
+A per-seed score is one run's ``mean_return`` (metric ``"return"``) or ``success_rate`` (``"success"``): the
+mean over the held-out evaluation episodes of the primary shift preset. Runs are paired across methods by
+``(task, seed)``; every run of a sweep uses the same evaluation seeds.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import os
+import re
+import sys
+import warnings
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from sb3_core.evidence import figures
+from sb3_core.evidence.figures import method_label, sort_methods
+from sb3_core.evidence.stats import (
+    CVAR_ALPHA,
+    PAPER_LAMBDA,
+    PairedComparison,
+    Summary,
+    aggregate_estimates,
+    budget_parity,
+    compare_paired,
+    holm_adjust,
+    interaction_residual,
+    minmax_normalize,
+    performance_profile,
+    summary,
+)
+
+__all__ = ["METRICS", "RunSet", "load_runs", "main", "run_score", "write_report"]
+
+METRICS = ("return", "success")
+ABLATIONS = ("core_no_gate", "core_no_robust", "core_no_history", "core_no_history_no_gate")
+SIGNIFICANCE = 0.05
+_REQUIRED = ("run_id", "status", "task", "method", "seed")
+
+
+@dataclass
+class RunSet:
+    """The runs of a results folder.
+
+    Attributes:
+        ok: runs with ``status == "ok"`` (sorted by task, method, seed).
+        failed: runs with any other status (their ``error`` says why).
+        unreadable: ``(path, reason)`` of files that are not valid run JSON.
+        spec_text: ``spec.yaml`` verbatim, if present.
+    """
+
+    results_dir: Path
+    ok: list[dict[str, Any]] = field(default_factory=list)
+    failed: list[dict[str, Any]] = field(default_factory=list)
+    unreadable: list[tuple[str, str]] = field(default_factory=list)
+    spec_text: str | None = None
+
+
+def load_runs(results_dir: str | os.PathLike[str]) -> RunSet:
+    """Read every ``runs/*.json`` of a results folder (gate logs ``*.gate.jsonl`` are left to the report).
+
+    Failed runs are collected apart; a file that is not valid JSON, not an object, or lacks one of run_id,
+    status, task, method, seed is listed in ``unreadable`` with a warning. Two ok runs with the same
+    ``(task, method, seed)`` keep the later ``run_id`` (with a warning).
+
+    Raises:
+        FileNotFoundError: ``results_dir`` has no ``runs/`` folder.
+    """
+    root = Path(results_dir)
+    runs_dir = root / "runs"
+    if not runs_dir.is_dir():
+        raise FileNotFoundError(f"{root} is not a results folder: no runs/ inside")
+    out = RunSet(results_dir=root)
+    spec = root / "spec.yaml"
+    if spec.is_file():
+        out.spec_text = spec.read_text(encoding="utf-8", errors="replace")
+    seen: dict[tuple[str, str, int], dict[str, Any]] = {}
+    for path in sorted(runs_dir.glob("*.json")):
+        try:
+            data = json.loads(path.read_text(encoding="utf-8"))
+        except (OSError, UnicodeDecodeError, json.JSONDecodeError) as exc:
+            reason = f"{type(exc).__name__}: {exc}"
+            warnings.warn(f"{path}: unreadable run file ({reason})", stacklevel=2)
+            out.unreadable.append((str(path), reason))
+            continue
+        missing = [k for k in _REQUIRED if not isinstance(data, dict) or k not in data]
+        if missing:
+            reason = "not a JSON object" if not isinstance(data, dict) else f"missing {missing}"
+            warnings.warn(f"{path}: unreadable run file ({reason})", stacklevel=2)
+            out.unreadable.append((str(path), reason))
+            continue
+        if data.get("schema", 1) != 1:
+            warnings.warn(f"{path}: schema {data.get('schema')!r}, read as schema 1", stacklevel=2)
+        if data["status"] != "ok":
+            out.failed.append(data)
+            continue
+        key = (str(data["task"]), str(data["method"]), int(data["seed"]))
+        if key in seen:
+            warnings.warn(f"duplicate run {key}: {seen[key]['run_id']} and {data['run_id']}", stacklevel=2)
+            if str(data["run_id"]) < str(seen[key]["run_id"]):
+                continue
+        seen[key] = data
+    out.ok = [seen[k] for k in sorted(seen)]
+    out.failed.sort(key=lambda r: str(r.get("run_id")))
+    return out
+
+
+def run_score(run: Mapping[str, Any], metric: str) -> float | None:
+    """The per-seed score of a run: ``mean_return`` (``"return"``) or ``success_rate`` (``"success"``); None
+    when absent or non-finite."""
+    if metric not in METRICS:
+        raise ValueError(f"metric must be one of {METRICS}, got {metric!r}")
+    v = run.get("mean_return" if metric == "return" else "success_rate")
+    if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(float(v)):
+        return None
+    return float(v)
+
+
+# --------------------------------------------------------------------------------------------------------------
+# formatting
+
+
+def _decimals(values: Sequence[float] | np.ndarray) -> int:
+    """Decimals for a table whose largest magnitude is ``max |v|``: 1 from 100 up, 3 from 1 up, else 4."""
+    finite = [abs(float(v)) for v in values if math.isfinite(float(v))]
+    a = max(finite, default=0.0)
+    return 1 if a >= 100 else 3 if a >= 1 else 4
+
+
+def _fmt(x: float | None, signed: bool = False, digits: int | None = None) -> str:
+    if x is None or not math.isfinite(x):
+        return "n/a"
+    if digits is None:
+        digits = _decimals([x])
+    return f"{x:+.{digits}f}" if signed else f"{x:.{digits}f}"
+
+
+def _fmt_p(p: float) -> str:
+    if not math.isfinite(p):
+        return "n/a"
+    return "<0.0001" if p < 1e-4 else f"{p:.4f}"
+
+
+def _ci(s: Summary, digits: int | None = None) -> str:
+    if not math.isfinite(s.ci_low):
+        return "n/a (1 seed)"
+    return f"[{_fmt(s.ci_low, digits=digits)}, {_fmt(s.ci_high, digits=digits)}]"
+
+
+def _slug(text: str) -> str:
+    return re.sub(r"[^A-Za-z0-9_.-]+", "_", text).strip("_") or "task"
+
+
+def _table(header: Sequence[str], rows: Sequence[Sequence[str]]) -> list[str]:
+    lines = ["| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
+    lines += ["| " + " | ".join(r) + " |" for r in rows]
+    return lines
+
+
+def _reading(cmp: PairedComparison, p_holm: float, reference: str) -> str:
+    if math.isfinite(p_holm) and p_holm < SIGNIFICANCE and cmp.delta_mean != 0:
+        direction = "higher" if cmp.delta_mean > 0 else "lower"
+        return f"significant (Holm p < {SIGNIFICANCE}): {method_label(reference)} {direction}"
+    return "not significant"
+
+
+# --------------------------------------------------------------------------------------------------------------
+# the report
+
+
+@dataclass
+class _Task:
+    key: str
+    name: str
+    runs: dict[str, dict[int, dict[str, Any]]]  # method -> seed -> run
+    scores: dict[str, dict[int, float]]  # method -> seed -> score
+
+
+def _tasks(runs: Sequence[dict[str, Any]], metric: str) -> tuple[list[_Task], list[str]]:
+    by_task: dict[str, _Task] = {}
+    notes: list[str] = []
+    for run in runs:
+        key = str(run["task"])
+        task = by_task.setdefault(key, _Task(key, str(run.get("task_name") or key), {}, {}))
+        method, seed = str(run["method"]), int(run["seed"])
+        task.runs.setdefault(method, {})[seed] = run
+        score = run_score(run, metric)
+        if score is None:
+            notes.append(f"{run['run_id']}: no finite {metric} score; left out of the statistics")
+            continue
+        task.scores.setdefault(method, {})[seed] = score
+    return [by_task[k] for k in sorted(by_task, key=lambda k: by_task[k].name)], notes
+
+
+def _paired(task: _Task, a: str, b: str) -> tuple[np.ndarray, np.ndarray]:
+    seeds = sorted(set(task.scores.get(a, {})) & set(task.scores.get(b, {})))
+    return (
+        np.array([task.scores[a][s] for s in seeds], dtype=np.float64),
+        np.array([task.scores[b][s] for s in seeds], dtype=np.float64),
+    )
+
+
+def _preset_values(run: Mapping[str, Any], preset: str, metric: str) -> np.ndarray | None:
+    presets = (run.get("eval") or {}).get("presets") or {}
+    entry = presets.get(preset)
+    if not isinstance(entry, Mapping):
+        return None
+    values = entry.get("returns" if metric == "return" else "successes")
+    if not values:
+        return None
+    arr = np.asarray([v if v is not None else math.nan for v in values], dtype=np.float64)
+    arr = arr[np.isfinite(arr)]
+    return arr if arr.size else None
+
+
+def _scenario(task: _Task, metric: str) -> tuple[dict[str, dict[str, float]], list[str]]:
+    matrix: dict[str, dict[str, float]] = {}
+    order: list[str] = []
+    for method in sort_methods(list(task.runs)):
+        per_preset: dict[str, list[float]] = {}
+        for run in task.runs[method].values():
+            for preset in (run.get("eval") or {}).get("presets") or {}:
+                if preset not in order:
+                    order.append(preset)
+                vals = _preset_values(run, preset, metric)
+                if vals is not None:
+                    per_preset.setdefault(preset, []).append(float(vals.mean()))
+        matrix[method] = {p: float(np.mean(v)) for p, v in per_preset.items()}
+    known = [p for p in ("nominal", "mild", "moderate", "severe", "coshift") if p in order]
+    return matrix, known + [p for p in order if p not in known]
+
+
+def _gate_log_records(results_dir: Path, run: Mapping[str, Any]) -> list[dict[str, Any]] | None:
+    rel = run.get("gate_log")
+    if not rel:
+        return None
+    path = results_dir / str(rel)
+    if not path.is_file():
+        return None
+    from sb3_core.common.callbacks import read_gate_log
+
+    return read_gate_log(path)
+
+
+def write_report(
+    results_dir: str | os.PathLike[str],
+    out_dir: str | os.PathLike[str] | None = None,
+    metric: str = "return",
+    reference: str = "core",
+    lam: float = PAPER_LAMBDA,
+    reps: int = 2000,
+    seed: int = 0,
+    budget_tolerance: float = 0.05,
+) -> Path:
+    """Write ``<out_dir>/report.md`` and its PNG figures for the runs of ``results_dir``; return the path.
+
+    Args:
+        results_dir: a results folder (``runs/*.json``).
+        out_dir: where to write (default ``results_dir/report``).
+        metric: ``"return"`` (mean_return) or ``"success"`` (success_rate) as the per-seed score.
+        reference: the method every other is compared with (``reference - method``).
+        lam: lambda of ``Delta J_lambda = Delta Mean + lambda Delta CVaR_40`` (default: the paper's 0.95).
+        reps: bootstrap replicates of the aggregate intervals and the performance profile.
+        seed: seed of those bootstraps.
+        budget_tolerance: the budget-parity audit's PASS threshold on the relative step spread.
+    """
+    if metric not in METRICS:
+        raise ValueError(f"metric must be one of {METRICS}, got {metric!r}")
+    root = Path(results_dir)
+    out = Path(out_dir) if out_dir is not None else root / "report"
+    out.mkdir(parents=True, exist_ok=True)
+    runset = load_runs(root)
+    tasks, score_notes = _tasks(runset.ok, metric)
+    unit = "return" if metric == "return" else "success rate"
+    md: list[str] = [f"# Evidence report: {root.name}", ""]
+    md += [
+        f"- Results folder: `{root}`; {len(runset.ok)} ok runs, {len(runset.failed)} failed, "
+        f"{len(runset.unreadable)} unreadable files; {len(tasks)} task(s).",
+        f"- Per-seed score: the run's `{'mean_return' if metric == 'return' else 'success_rate'}` (mean over its "
+        "held-out evaluation episodes under the primary shift preset). Higher is better.",
+        "- Worst = the lowest seed; CVaR_40 = mean of the lowest ceil(0.4 n) seeds; CI95 = Student-t interval "
+        "of the mean over seeds.",
+        f"- Reference: {method_label(reference)} (`{reference}`). Paired tables show reference - method on the "
+        "seeds both have: exact two-sided sign-flip permutation test of the mean difference, Holm-adjusted over "
+        "the family of all reference comparisons in this report, paired Cohen's d_z. "
+        f"Delta J_lambda = Delta mean + lambda Delta CVaR_40 with lambda = {lam:g}.",
+        f"- A difference is called significant only when its Holm-adjusted p is below {SIGNIFICANCE}; otherwise "
+        "the table says 'not significant'. No p-value is computed for Delta CVaR_40 or Delta J_lambda.",
+        "",
+    ]
+    for note in score_notes:
+        md.append(f"- Note: {note}")
+    if score_notes:
+        md.append("")
+
+    # the family of reference comparisons over all tasks, Holm-adjusted together
+    comparisons: list[tuple[_Task, str, PairedComparison]] = []
+    for task in tasks:
+        if reference not in task.scores:
+            continue
+        for method in sort_methods(list(task.scores)):
+            if method == reference:
+                continue
+            a, b = _paired(task, reference, method)
+            if a.size:
+                comparisons.append((task, method, compare_paired(a, b, lam=lam, alpha=CVAR_ALPHA)))
+    holm = holm_adjust([c.p_value for _, _, c in comparisons]) if comparisons else np.array([])
+    holm_of = {(t.key, m): float(p) for (t, m, _), p in zip(comparisons, holm, strict=True)}
+    figure_paths: list[Path] = []
+
+    for task in tasks:
+        slug = _slug(task.name)
+        md += [f"## Task {task.name}", "", f"Environment `{task.key}`.", ""]
+        methods = sort_methods(list(task.scores))
+        summaries = {m: summary(list(task.scores[m].values())) for m in methods}
+        dec = _decimals([v for m in methods for v in task.scores[m].values()])
+        md += [f"### Per-method summary over seeds ({unit}; Table III shape)", ""]
+        md += _table(
+            ["method", "n seeds", "mean", "worst", "CVaR_40", "CI95"],
+            [
+                [
+                    method_label(m),
+                    str(sm.n),
+                    _fmt(sm.mean, digits=dec),
+                    _fmt(sm.worst, digits=dec),
+                    _fmt(sm.cvar, digits=dec),
+                    _ci(sm, dec),
+                ]
+                for m, sm in summaries.items()
+            ],
+        )
+        md.append("")
+        rows = []
+        for t, method, cmp in comparisons:
+            if t is not task:
+                continue
+            p_h = holm_of[(task.key, method)]
+            rows.append(
+                [
+                    f"{method_label(reference)} - {method_label(method)}",
+                    str(cmp.n),
+                    _fmt(cmp.delta_mean, True, dec),
+                    _fmt(cmp.delta_worst, True, dec),
+                    _fmt(cmp.delta_cvar, True, dec),
+                    _fmt(cmp.delta_j, True, dec),
+                    _fmt_p(cmp.p_value),
+                    _fmt_p(p_h),
+                    _fmt(cmp.cohens_d, True, 3),
+                    _reading(cmp, p_h, reference),
+                ]
+            )
+        md += [f"### Paired comparisons, {method_label(reference)} - method (Table IV shape)", ""]
+        if rows:
+            md += _table(
+                [
+                    "comparison",
+                    "n pairs",
+                    "Delta mean",
+                    "Delta worst",
+                    "Delta CVaR_40",
+                    f"Delta J_lambda (lambda={lam:g})",
+                    "p (sign-flip)",
+                    "p (Holm)",
+                    "d_z",
+                    "reading",
+                ],
+                rows,
+            )
+        else:
+            md.append(f"No paired comparison: `{reference}` has no runs on this task, or no other method does.")
+        md.append("")
+
+        # ablations
+        if "core" in task.scores and any(m in task.scores for m in ABLATIONS):
+            md += ["### Ablations (full = CORE)", ""]
+            abl_rows = []
+            for m in ("core", *ABLATIONS):
+                if m not in task.scores:
+                    continue
+                sm = summaries[m]
+                if m == "core":
+                    abl_rows.append(
+                        [method_label(m), str(sm.n), _fmt(sm.mean, digits=dec), _fmt(sm.cvar, digits=dec), "", ""]
+                    )
+                    continue
+                a, b = _paired(task, m, "core")
+                delta = _fmt(float(np.mean(a - b)), True, dec) if a.size else "n/a"
+                abl_rows.append(
+                    [
+                        method_label(m),
+                        str(sm.n),
+                        _fmt(sm.mean, digits=dec),
+                        _fmt(sm.cvar, digits=dec),
+                        delta,
+                        str(a.size),
+                    ]
+                )
+            md += _table(["variant", "n seeds", "mean", "CVaR_40", "variant - full (paired mean)", "n pairs"], abl_rows)
+            md.append("")
+            four = ("core", "core_no_gate", "core_no_history", "core_no_history_no_gate")
+            if all(m in task.scores for m in four):
+                seeds = sorted(set.intersection(*(set(task.scores[m]) for m in four)))
+                if seeds:
+                    arrays = [[task.scores[m][s] for s in seeds] for m in four]
+                    res = interaction_residual(*arrays)
+                    md += [
+                        "Gate x history interaction residual r = J(full) - J(no gate) - J(no history) + "
+                        "J(no history + no gate), per paired seed: "
+                        f"mean {_fmt(res.mean, True, dec)} over {res.n} seeds "
+                        f"(sign-flip p = {_fmt_p(res.p_value)}, not adjusted for multiplicity"
+                        f"{'; not significant' if res.p_value >= SIGNIFICANCE else ''}). "
+                        "r < 0: removing both costs more than the two removals separately (worse than additive).",
+                        "",
+                    ]
+            else:
+                md += [
+                    "Interaction residual: needs core, core_no_gate, core_no_history and core_no_history_no_gate "
+                    "on this task.",
+                    "",
+                ]
+
+        # scenario matrix
+        matrix, presets = _scenario(task, metric)
+        if presets:
+            md += [f"### Scenario matrix (mean {unit} over seeds per shift preset; best in bold)", ""]
+            best = {p: max((matrix[m][p] for m in matrix if p in matrix[m]), default=math.nan) for p in presets}
+            srows = []
+            for m in sort_methods(list(matrix)):
+                cells = []
+                for p in presets:
+                    v = matrix[m].get(p)
+                    cell = _fmt(v, digits=dec)
+                    cells.append(f"**{cell}**" if v is not None and v == best[p] else cell)
+                srows.append([method_label(m), *cells])
+            md += _table(["method", *presets], srows)
+            md.append("")
+
+        # figures of the task
+        task_figs: list[tuple[str, Path]] = []
+        if summaries:
+            task_figs.append(
+                (
+                    "mean vs CVaR_40",
+                    figures.mean_vs_cvar(
+                        summaries, out / f"mean_vs_cvar_{slug}.png", f"{task.name}: mean vs CVaR$_{{40}}$", unit
+                    ),
+                )
+            )
+        closest = [(abs(c.delta_mean), m) for t, m, c in comparisons if t is task]
+        if closest:
+            other = min(closest)[1]
+            seeds = sorted(set(task.scores[reference]) & set(task.scores[other]))
+            pooled: dict[str, np.ndarray] = {}
+            for m in (reference, other):
+                chunks = []
+                for s in seeds:
+                    run = task.runs[m][s]
+                    primary = str((run.get("eval") or {}).get("primary_preset", ""))
+                    vals = _preset_values(run, primary, metric)
+                    if vals is not None:
+                        chunks.append(vals)
+                if chunks:
+                    pooled[m] = np.concatenate(chunks)
+            if len(pooled) == 2:
+                task_figs.append(
+                    (
+                        f"{'return' if metric == 'return' else 'success'} CDFs of the closest pair",
+                        figures.outcome_cdfs(
+                            pooled,
+                            out / f"cdf_{slug}.png",
+                            f"{task.name}: closest pair, {len(seeds)} paired seeds pooled",
+                            "episode return" if metric == "return" else "episode success (0/1)",
+                        ),
+                    )
+                )
+        if presets:
+            task_figs.append(
+                (
+                    "scenario matrix",
+                    figures.scenario_matrix(
+                        matrix, out / f"scenario_{slug}.png", f"{task.name}: scenario matrix", f"mean {unit}", presets
+                    ),
+                )
+            )
+        curves: dict[str, list[tuple[Any, Any]]] = {}
+        for m in sort_methods(list(task.runs)):
+            for run in task.runs[m].values():
+                c = run.get("curve") or {}
+                ys = c.get("success_rate") if metric == "success" and c.get("success_rate") else c.get("mean_return")
+                if c.get("timesteps") and ys:
+                    curves.setdefault(m, []).append((c["timesteps"], ys))
+        if curves:
+            task_figs.append(
+                (
+                    "learning curves",
+                    figures.learning_curves(
+                        curves,
+                        out / f"curves_{slug}.png",
+                        f"{task.name}: learning curves",
+                        "training success rate" if metric == "success" else "training episode return",
+                    ),
+                )
+            )
+        gate_run = None
+        for m in [reference, *sort_methods(list(task.runs))]:
+            for s in sorted(task.runs.get(m, {})):
+                if task.runs[m][s].get("gate_log"):
+                    gate_run = task.runs[m][s]
+                    break
+            if gate_run is not None:
+                break
+        if gate_run is not None:
+            records = _gate_log_records(root, gate_run)
+            if records:
+                task_figs.append(
+                    (
+                        f"gate timeline of {gate_run['run_id']}",
+                        figures.gate_timeline(
+                            records, out / f"gate_timeline_{slug}.png", f"{task.name}: gate of {gate_run['run_id']}"
+                        ),
+                    )
+                )
+            else:
+                md += [f"Gate log of {gate_run['run_id']} missing or empty: no gate timeline.", ""]
+        if task_figs:
+            md += ["### Figures", ""]
+            md += [f"- {name}: ![{name}]({p.name})" for name, p in task_figs]
+            md.append("")
+        figure_paths += [p for _, p in task_figs]
+
+    # aggregate over tasks
+    md += ["## Aggregate over tasks (rliable)", ""]
+    agg_input = {}
+    task_by_key = {t.key: t for t in tasks}
+    if metric == "return":
+        normalised = minmax_normalize(
+            {t.key: {m: [t.scores[m][s] for s in sorted(t.scores[m])] for m in t.scores} for t in tasks}
+        )
+        norm_note = (
+            "Scores are min-max normalised per task over all runs of that task (every method and seed): "
+            "0 = the worst run of the task, 1 = the best. They compare the methods of this folder only."
+        )
+    else:
+        normalised = {
+            t.key: {m: np.array([t.scores[m][s] for s in sorted(t.scores[m])]) for m in t.scores} for t in tasks
+        }
+        norm_note = "Success rates are used as they are (already in [0, 1])."
+    all_methods = sort_methods(sorted({m for t in tasks for m in t.scores}))
+    left_out = []
+    for m in all_methods:
+        if not all(m in task_by_key[k].scores for k in task_by_key):
+            left_out.append(f"{method_label(m)} (not run on every task)")
+            continue
+        common = sorted(set.intersection(*(set(task_by_key[k].scores[m]) for k in task_by_key)))
+        if not common:
+            left_out.append(f"{method_label(m)} (no seed common to all tasks)")
+            continue
+        cols = []
+        for k in sorted(task_by_key):
+            seeds = sorted(task_by_key[k].scores[m])
+            cols.append([normalised[k][m][seeds.index(s)] for s in common])
+        agg_input[m] = np.asarray(cols, dtype=np.float64).T  # (n_seeds, n_tasks)
+    md += [
+        norm_note
+        + f" IQM and mean over (seed, task) with 95% stratified-bootstrap percentile intervals ({reps} replicates, "
+        f"seed {seed}); seeds used: those every task has for the method.",
+        "",
+    ]
+    if left_out:
+        md += ["Left out of the aggregate: " + "; ".join(left_out) + ".", ""]
+    if agg_input:
+        try:
+            estimates = aggregate_estimates(agg_input, reps=reps, seed=seed)
+            profile = performance_profile(agg_input, reps=reps, seed=seed)
+        except ImportError as exc:
+            md += [f"Aggregate unavailable: {exc}", ""]
+        else:
+            md += _table(
+                ["method", "n seeds", "n tasks", "IQM", "IQM 95% CI", "mean", "mean 95% CI"],
+                [
+                    [
+                        method_label(m),
+                        str(agg_input[m].shape[0]),
+                        str(agg_input[m].shape[1]),
+                        _fmt(e["iqm"].point),
+                        f"[{_fmt(e['iqm'].low)}, {_fmt(e['iqm'].high)}]",
+                        _fmt(e["mean"].point),
+                        f"[{_fmt(e['mean'].low)}, {_fmt(e['mean'].high)}]",
+                    ]
+                    for m, e in ((m, estimates[m]) for m in sort_methods(list(estimates)))
+                ],
+            )
+            label = "normalised return" if metric == "return" else "success rate"
+            agg_path = figures.aggregate_intervals(
+                estimates, out / "aggregate.png", f"Aggregate over {len(tasks)} task(s)", label
+            )
+            prof_path = figures.performance_profile_plot(
+                profile, out / "performance_profile.png", "Performance profile", f"{label} threshold tau"
+            )
+            figure_paths += [agg_path, prof_path]
+            md += [
+                "",
+                f"- aggregate IQM and mean: ![aggregate]({agg_path.name})",
+                f"- performance profile: ![performance profile]({prof_path.name})",
+                "",
+            ]
+    else:
+        md += ["No method has scores on every task.", ""]
+
+    # budget parity
+    audit = budget_parity(runset.ok, tolerance=budget_tolerance)
+    md += ["## Budget-parity audit (environment steps)", ""]
+    md += [
+        f"Max relative spread of mean total env steps between methods of a task: "
+        f"{100 * audit.max_rel_delta:.2f}% (tolerance {100 * audit.tolerance:.0f}%): **{audit.flag}**. "
+        "Total = train + gate steps (CORE's gate episodes count against its budget).",
+        "",
+    ]
+    brows = []
+    for task in tasks:
+        for m in sort_methods(list(audit.per_task.get(task.key, {}))):
+            st = audit.per_task[task.key][m]
+            tot, tr, gt = st["total"], st["train"], st["gate"]
+            share = gt.mean / tot.mean if tot.mean and math.isfinite(gt.mean) else math.nan
+            brows.append(
+                [
+                    task.name,
+                    method_label(m),
+                    str(tot.n_runs),
+                    ", ".join(str(b) for b in audit.budget.get(task.key, {}).get(m, [])) or "n/a",
+                    f"{tot.mean:.0f} ({tot.min:.0f}-{tot.max:.0f})",
+                    f"{tr.mean:.0f}",
+                    f"{gt.mean:.0f}",
+                    f"{100 * share:.1f}%" if math.isfinite(share) else "n/a",
+                ]
+            )
+        if task.key in audit.rel_delta:
+            brows.append([task.name, "(spread)", "", "", f"{100 * audit.rel_delta[task.key]:.2f}%", "", "", ""])
+    md += _table(
+        ["task", "method", "runs", "budget", "total mean (min-max)", "train mean", "gate mean", "gate share"], brows
+    )
+    md.append("")
+
+    # failures
+    md += ["## Failed runs", ""]
+    if runset.failed:
+        frows = []
+        for r in runset.failed:
+            err = r.get("error") or {}
+            msg = str(err.get("message", "")).replace("|", "\\|").replace("\n", " ")
+            frows.append(
+                [
+                    str(r.get("run_id")),
+                    str(r.get("task_name") or r.get("task")),
+                    str(r.get("method")),
+                    str(r.get("seed")),
+                    str(err.get("type", "")),
+                    msg[:300],
+                ]
+            )
+        md += _table(["run", "task", "method", "seed", "error type", "message"], frows)
+    else:
+        md.append("None.")
+    md.append("")
+    if runset.unreadable:
+        md += ["Unreadable files:", ""] + [f"- `{p}`: {reason}" for p, reason in runset.unreadable] + [""]
+
+    # versions and config
+    md += ["## Versions and configuration", ""]
+    versions: dict[str, set[str]] = {}
+    for r in runset.ok + runset.failed:
+        for k, v in (r.get("versions") or {}).items():
+            versions.setdefault(str(k), set()).add(str(v))
+    if versions:
+        md += _table(["package", "version(s)"], [[k, ", ".join(sorted(v))] for k, v in sorted(versions.items())])
+        md.append("")
+    configs: dict[str, dict[str, list[str]]] = {}
+    for r in runset.ok:
+        text = json.dumps(r.get("config"), indent=2, sort_keys=True, default=str)
+        configs.setdefault(str(r["method"]), {}).setdefault(text, []).append(str(r.get("task_name") or r["task"]))
+    for m in sort_methods(list(configs)):
+        for text, where in configs[m].items():
+            md += [
+                f"Config of `{m}` ({', '.join(sorted(set(where)))}; {len(where)} runs):",
+                "",
+                "```json",
+                text,
+                "```",
+                "",
+            ]
+    if runset.spec_text is not None:
+        md += ["Sweep spec (`spec.yaml`):", "", "```yaml", runset.spec_text.rstrip("\n"), "```", ""]
+
+    report = out / "report.md"
+    tmp = report.with_name("report.md.tmp")
+    tmp.write_text("\n".join(md) + "\n", encoding="utf-8")
+    os.replace(tmp, report)
+    return report
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """``python -m sb3_core.evidence report RESULTS_DIR [--out DIR] [--metric return|success] [--reference core]
+    [--lam 0.95]``."""
+    parser = argparse.ArgumentParser(
+        prog="python -m sb3_core.evidence report",
+        description="Write report.md and figures (PNG) for a results folder of the sweep runner.",
+    )
+    parser.add_argument("results_dir", help="results folder (with runs/*.json)")
+    parser.add_argument("--out", default=None, help="output folder (default: RESULTS_DIR/report)")
+    parser.add_argument("--metric", choices=METRICS, default="return", help="per-seed score (default: return)")
+    parser.add_argument("--reference", default="core", help="method compared with every other (default: core)")
+    parser.add_argument(
+        "--lam", type=float, default=PAPER_LAMBDA, help=f"lambda of Delta J_lambda (default {PAPER_LAMBDA})"
+    )
+    parser.add_argument("--reps", type=int, default=2000, help="bootstrap replicates (default 2000)")
+    parser.add_argument("--seed", type=int, default=0, help="bootstrap seed (default 0)")
+    args = parser.parse_args(argv)
+    try:
+        path = write_report(
+            args.results_dir,
+            args.out,
+            metric=args.metric,
+            reference=args.reference,
+            lam=args.lam,
+            reps=args.reps,
+            seed=args.seed,
+        )
+    except FileNotFoundError as exc:
+        print(f"report: error: {exc}", file=sys.stderr)
+        return 2
+    print(f"wrote {path}")
+    return 0
