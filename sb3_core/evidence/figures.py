@@ -60,20 +60,20 @@ METHOD_LABELS: dict[str, str] = {
     "ppo": "PPO",
 }
 _PALETTE = (
-    "#1f77b4",
-    "#6baed6",
-    "#9ecae1",
-    "#3182bd",
-    "#08519c",
-    "#d62728",
-    "#ff7f0e",
-    "#2ca02c",
-    "#7f7f7f",
-    "#9467bd",
-    "#8c564b",
-    "#e377c2",
+    "#1f77b4",  # core
+    "#17becf",  # core_no_gate
+    "#9467bd",  # core_no_robust
+    "#8c564b",  # core_no_history
+    "#e377c2",  # core_no_history_no_gate
+    "#d62728",  # ppo_cvar
+    "#ff7f0e",  # trpo_u
+    "#2ca02c",  # recurrent_ppo
+    "#7f7f7f",  # ppo
     "#bcbd22",
-    "#17becf",
+    "#393b79",
+    "#637939",
+    "#843c39",
+    "#7b4173",
 )
 _DECISION_COLORS = {"promote": "#2ca02c", "monitor": "#ff9f1c", "rollback": "#d62728"}
 
@@ -153,7 +153,7 @@ def outcome_cdfs(
     """
     fig, axes = _figure(6.4, 4.4)
     ax = axes[0, 0]
-    for method in sort_methods(list(samples)):
+    for k, method in enumerate(sort_methods(list(samples))):
         x = np.sort(np.asarray(samples[method], dtype=np.float64).ravel())
         x = x[np.isfinite(x)]
         if x.size == 0:
@@ -166,6 +166,7 @@ def outcome_cdfs(
             color=method_color(method),
             label=f"{method_label(method)} ({x.size} episodes)",
             linewidth=1.8,
+            linestyle=("-", "--", ":", "-.")[k % 4],
         )
     ax.set_xlabel(xlabel)
     ax.set_ylabel("fraction of episodes <= x")
@@ -346,10 +347,12 @@ def performance_profile_plot(
     """Run-score distributions: fraction of (seed, task) runs with score > tau, with 95% bootstrap bands."""
     fig, axes = _figure(6.4, 4.4)
     ax = axes[0, 0]
-    for method in sort_methods(list(profile.profiles)):
+    methods = sort_methods(list(profile.profiles))
+    band_alpha = 0.15 if len(methods) <= 4 else 0.06
+    for method in methods:
         color = method_color(method)
         ax.plot(profile.taus, profile.profiles[method], color=color, label=method_label(method), linewidth=1.8)
-        ax.fill_between(profile.taus, profile.lows[method], profile.highs[method], color=color, alpha=0.15)
+        ax.fill_between(profile.taus, profile.lows[method], profile.highs[method], color=color, alpha=band_alpha)
     ax.set_xlabel(xlabel)
     ax.set_ylabel("fraction of runs with score > tau")
     ax.set_ylim(-0.02, 1.02)

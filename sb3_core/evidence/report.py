@@ -598,10 +598,10 @@ def write_report(
                         method_label(m),
                         str(agg_input[m].shape[0]),
                         str(agg_input[m].shape[1]),
-                        _fmt(e["iqm"].point),
-                        f"[{_fmt(e['iqm'].low)}, {_fmt(e['iqm'].high)}]",
-                        _fmt(e["mean"].point),
-                        f"[{_fmt(e['mean'].low)}, {_fmt(e['mean'].high)}]",
+                        _fmt(e["iqm"].point, digits=3),
+                        f"[{_fmt(e['iqm'].low, digits=3)}, {_fmt(e['iqm'].high, digits=3)}]",
+                        _fmt(e["mean"].point, digits=3),
+                        f"[{_fmt(e['mean'].low, digits=3)}, {_fmt(e['mean'].high, digits=3)}]",
                     ]
                     for m, e in ((m, estimates[m]) for m in sort_methods(list(estimates)))
                 ],
