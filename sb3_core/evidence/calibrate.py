@@ -56,6 +56,7 @@ __all__ = [
     "GateSamples",
     "calibrate",
     "decisions_under",
+    "envelope",
     "fit_envelope",
     "gate_log_paths",
     "load_calibration",
@@ -64,6 +65,7 @@ __all__ = [
     "perturbation_grid",
     "split_runs",
     "write_calibration",
+    "yaml_snippet",
 ]
 
 #: Multiplicative perturbations of c_u and of c_0 (5 x 5 grid) for the decision-sensitivity check.
