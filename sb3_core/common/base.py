@@ -8,6 +8,7 @@ anything after it (CORE's gate).
 from __future__ import annotations
 
 import io
+import multiprocessing.connection
 import os
 import pathlib
 import pickle
@@ -84,6 +85,20 @@ def _base_vec_env(env: VecEnv) -> VecEnv:
     while isinstance(env, VecEnvWrapper):
         env = env.venv
     return env
+
+
+def _wait_for_workers(env: SubprocVecEnv, poll_s: float = 0.1) -> None:
+    """Wait until every worker has answered, or raise EOFError as soon as one has died.
+
+    A blocking ``recv`` can wait forever for a dead worker: with the ``fork`` start method its siblings hold
+    copies of its end of the pipe, so no EOF arrives.
+    """
+    pending = list(env.remotes)
+    while pending:
+        ready = set(multiprocessing.connection.wait(pending, timeout=poll_s))
+        pending = [remote for remote in pending if remote not in ready]
+        if pending and any(not process.is_alive() for process in env.processes):
+            raise EOFError("a SubprocVecEnv worker exited without answering")
 
 
 def _shut_down_subprocess_env(env: SubprocVecEnv) -> list[tuple[int, int | None]]:
@@ -459,10 +474,14 @@ class RiskAwareOnPolicyAlgorithm(OnPolicyAlgorithm):
 
     def _step_env(self, env: VecEnv, actions: np.ndarray) -> Any:
         """``env.step``; a ``SubprocVecEnv`` worker that died becomes one clear error naming it."""
+        base = _base_vec_env(env)
         try:
-            return env.step(actions)
+            if not isinstance(base, SubprocVecEnv):
+                return env.step(actions)
+            env.step_async(actions)
+            _wait_for_workers(base)
+            return env.step_wait()
         except (EOFError, BrokenPipeError, ConnectionResetError) as error:
-            base = _base_vec_env(env)
             if not isinstance(base, SubprocVecEnv):
                 raise
             dead = _shut_down_subprocess_env(base)
