@@ -8,6 +8,7 @@ import gymnasium as gym
 import numpy as np
 import pytest
 
+import sb3_core.envs  # noqa: F401  (registers the ids)
 from sb3_core import CORE, TRPOU, PPOCVaR
 from sb3_core.common.base import CheckpointError
 
@@ -66,3 +67,27 @@ def test_corrupted_checkpoint_gives_one_clear_error(tmp_path, damage) -> None:
     path.write_bytes(data[: len(data) // 2] if damage == "truncate" else b"not a zip file at all" * 10)
     with pytest.raises(CheckpointError, match="model.zip.*truncated or corrupted"):
         CORE.load(path)
+
+
+@pytest.mark.parametrize("cls", ALGOS)
+def test_loading_against_an_env_with_other_spaces_says_what_to_fix(cls, tmp_path) -> None:
+    path = tmp_path / "model.zip"
+    small(cls).save(path)
+    # Pendulum-v1 observes (cos, sin, theta_dot); the no-velocity lane (cos, sin) only
+    with pytest.raises(
+        ValueError,
+        match=r"cannot load .*model.zip with this env: Observation spaces do not match: Box\(.*\(3,\).*\) != "
+        r"Box\(.*\(2,\).*\).*Pass an env with the spaces the model was trained on",
+    ):
+        cls.load(path, env=gym.make("sb3_core/PendulumNoVel-v0"))
+    with pytest.raises(ValueError, match=r"with this env: Action spaces do not match: Box\(.*\) != Discrete\(2\)"):
+        cls.load(path, env=_pendulum_observations_with_discrete_actions())
+
+
+def _pendulum_observations_with_discrete_actions() -> gym.Env:
+    class DiscretePendulum(gym.Wrapper):
+        def __init__(self) -> None:
+            super().__init__(gym.make(PENDULUM))
+            self.action_space = gym.spaces.Discrete(2)
+
+    return DiscretePendulum()

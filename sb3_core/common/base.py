@@ -77,6 +77,12 @@ def _require(condition: bool, message: str) -> None:
         raise ValueError(message)
 
 
+def _require_int(name: str, value: Any, minimum: int) -> None:
+    """An integer count (numpy integers included, bools not) of at least ``minimum``."""
+    is_int = isinstance(value, (int, np.integer)) and not isinstance(value, (bool, np.bool_))
+    _require(is_int and value >= minimum, f"{name} must be an integer >= {minimum}, got {value!r}")
+
+
 def _describe(path: str | pathlib.Path | io.BufferedIOBase) -> str:
     return os.fspath(path) if not isinstance(path, io.BufferedIOBase) else repr(path)
 
@@ -210,8 +216,16 @@ class RiskAwareOnPolicyAlgorithm(OnPolicyAlgorithm):
         _init_setup_model: bool = True,
     ) -> None:
         # Validate before any environment is built or stepped
-        _require(n_steps >= 1, f"n_steps must be >= 1, got {n_steps}")
-        _require(chunk_len >= 1, f"chunk_len must be >= 1, got {chunk_len}")
+        if not callable(learning_rate):
+            _require(
+                isinstance(learning_rate, (int, float)) and np.isfinite(learning_rate) and learning_rate > 0,
+                f"learning_rate must be a finite number > 0 or a schedule, got {learning_rate!r}",
+            )
+        _require_int("n_steps", n_steps, 1)
+        _require_int("chunk_len", chunk_len, 1)
+        _require_int("batch_size", batch_size, 1)
+        _require_int("n_epochs", n_epochs, 1)
+        _require_int("stats_window_size", stats_window_size, 1)
         _require(n_steps % chunk_len == 0, f"n_steps ({n_steps}) must be a multiple of chunk_len ({chunk_len})")
         _require(batch_size >= chunk_len, f"batch_size ({batch_size}) must be >= chunk_len ({chunk_len})")
         _require(n_epochs >= 1, f"n_epochs must be >= 1, got {n_epochs}")

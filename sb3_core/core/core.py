@@ -15,7 +15,7 @@ from stable_baselines3.common.utils import FloatSchedule
 from stable_baselines3.common.vec_env import VecEnv
 
 from sb3_core.common import gate as gate_math
-from sb3_core.common.base import RiskAwareOnPolicyAlgorithm, _require
+from sb3_core.common.base import RiskAwareOnPolicyAlgorithm, _require, _require_int
 from sb3_core.common.matched import MatchedEnvPool, MatchedEpisodes, run_matched_episodes, trajectory_uncertainty
 from sb3_core.common.policies import RecurrentEnsemblePolicy
 from sb3_core.common.records import GateRecord
@@ -123,10 +123,11 @@ class CORE(RiskAwareOnPolicyAlgorithm):
         if isinstance(clip_range, (int, float)):
             _require(clip_range > 0, f"clip_range must be > 0, got {clip_range}")
         _require(target_kl > 0, f"target_kl (epsilon) must be > 0, got {target_kl}")
-        _require(max_backtracks >= 0, f"max_backtracks must be >= 0, got {max_backtracks}")
+        _require_int("max_backtracks", max_backtracks, 0)
         self.gate_profile = gate_math.get_gate_profile(gate_profile, **(gate_kwargs or {}))
-        _require(gate_horizon is None or gate_horizon >= 1, f"gate_horizon must be >= 1 or None, got {gate_horizon}")
-        _require(gate_every >= 1, f"gate_every must be >= 1, got {gate_every}")
+        if gate_horizon is not None:
+            _require_int("gate_horizon", gate_horizon, 1)
+        _require_int("gate_every", gate_every, 1)
         _require(
             gate_seed_refresh in SEED_REFRESH,
             f"gate_seed_refresh must be one of {SEED_REFRESH}, got {gate_seed_refresh!r}",
@@ -137,8 +138,8 @@ class CORE(RiskAwareOnPolicyAlgorithm):
         _require(0.0 < pivot_min_scale <= 1.0, f"pivot_min_scale must be in (0, 1], got {pivot_min_scale}")
         _require(pivot_relax >= 1.0, f"pivot_relax must be >= 1, got {pivot_relax}")
         _require(
-            score_scale == "auto" or (isinstance(score_scale, (int, float)) and score_scale > 0),
-            f"score_scale must be 'auto' or a number > 0, got {score_scale!r}",
+            score_scale == "auto" or (isinstance(score_scale, (int, float)) and 0 < score_scale < float("inf")),
+            f"score_scale must be 'auto' or a finite number > 0, got {score_scale!r}",
         )
         self.gate_kwargs = dict(gate_kwargs or {})
         self.clip_range = clip_range

@@ -13,7 +13,7 @@ from stable_baselines3.common.type_aliases import GymEnv, MaybeCallback, Schedul
 from torch import nn
 
 from sb3_core.common import risk
-from sb3_core.common.base import RiskAwareOnPolicyAlgorithm, _require
+from sb3_core.common.base import RiskAwareOnPolicyAlgorithm, _require, _require_int
 from sb3_core.common.buffers import ChunkSamples
 from sb3_core.common.policies import RecurrentEnsemblePolicy
 
@@ -149,15 +149,15 @@ class TRPOU(RiskAwareOnPolicyAlgorithm):
     ) -> None:
         # Validation before any environment is built or stepped
         _require(math.isfinite(target_kl) and target_kl > 0, f"target_kl must be a finite number > 0, got {target_kl}")
-        _require(cg_max_steps >= 1, f"cg_max_steps must be >= 1, got {cg_max_steps}")
+        _require_int("cg_max_steps", cg_max_steps, 1)
         risk.validate_nonneg("cg_damping", cg_damping)
         _require(
             0.0 < line_search_shrinking_factor < 1.0,
             f"line_search_shrinking_factor must be in (0, 1), got {line_search_shrinking_factor}",
         )
-        _require(line_search_max_iter >= 1, f"line_search_max_iter must be >= 1, got {line_search_max_iter}")
-        _require(n_critic_updates >= 1, f"n_critic_updates must be >= 1, got {n_critic_updates}")
-        _require(sub_sampling_factor >= 1, f"sub_sampling_factor must be >= 1, got {sub_sampling_factor}")
+        _require_int("line_search_max_iter", line_search_max_iter, 1)
+        _require_int("n_critic_updates", n_critic_updates, 1)
+        _require_int("sub_sampling_factor", sub_sampling_factor, 1)
         self.cg_max_steps = cg_max_steps
         self.cg_damping = cg_damping
         self.line_search_shrinking_factor = line_search_shrinking_factor
