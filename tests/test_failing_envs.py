@@ -124,8 +124,9 @@ def test_a_subprocess_env_that_fails_gives_a_clear_error_and_leaves_nothing_behi
     assert_unchanged(before, model)
     env.close()  # a no-op now, and it does not block on the dead pipe
     _assert_no_worker_left(env)
-    if how == "raise":
-        # The worker's traceback, with the original type and message, reached the user's stderr
+    if how == "raise" and start_method == "fork":
+        # The worker's traceback, with the original type and message, reached the user's stderr (a forkserver
+        # started by an earlier test writes to the stderr it had then, which pytest does not capture here)
         assert "SensorFailure: sensor failed at step 30" in capfd.readouterr().err
 
 
