@@ -436,8 +436,10 @@ class RunCheckpointCallback(BaseCallback):
         self.keep = keep
         self._iterations = 0
         self._unsaved = False
+        self._in_rollout = False
 
     def _on_training_start(self) -> None:
+        self._in_rollout = False
         self.folder.mkdir(parents=True, exist_ok=True)
         # Half-written checkpoints of a killed run
         for path in self.folder.iterdir():
@@ -450,14 +452,18 @@ class RunCheckpointCallback(BaseCallback):
     def _on_rollout_end(self) -> None:
         self._iterations += 1
         self._unsaved = True
+        self._in_rollout = False
 
     def _on_rollout_start(self) -> None:
         # The previous iteration's update is done and the next rollout has not started
         if self._unsaved and self._iterations % self.save_freq == 0:
             self._save()
+        self._in_rollout = True
 
     def _on_training_end(self) -> None:
-        if self._unsaved:
+        # Not after a stop half-way through a rollout: that state (env moved on, recurrent states not) is no
+        # iteration boundary
+        if self._unsaved and not self._in_rollout:
             self._save()
 
     def _save(self) -> None:
