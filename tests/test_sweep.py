@@ -184,6 +184,39 @@ def test_killed_sweep_resumes_without_redoing_finished_runs(tmp_path):
     assert not list((out / "runs").glob(".*.tmp"))  # a write the kill interrupted leaves no temporary file behind
 
 
+def test_killed_sweep_continues_a_core_run_from_its_checkpoint_exactly(tmp_path):
+    """Pendulum episodes are pickled with the checkpoint: the resumed run equals the uninterrupted one."""
+    fields = dict(methods=["core"], budget=8000, checkpoint_every=1)
+    reference = sweep.run_sweep(tiny_spec(**fields), tmp_path / "reference", workers=1, stream=open(os.devnull, "w"))
+    assert reference.ok == ["PendulumNoVel__core__seed0"]
+
+    out = tmp_path / "killed"
+    command = [sys.executable, "-m", "sb3_core.evidence", "sweep", write_spec(tmp_path / "spec.yml", **fields)]
+    command += ["--out", str(out), "--workers", "1"]
+    checkpoints = out / "checkpoints" / "PendulumNoVel__core__seed0"
+    process = subprocess.Popen(command, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, start_new_session=True)
+    try:
+        deadline = time.time() + 120
+        while time.time() < deadline and not (checkpoints.is_dir() and list(checkpoints.glob("checkpoint_*"))):
+            time.sleep(0.05)
+        assert list(checkpoints.glob("checkpoint_*")), "no checkpoint in 120 s"
+    finally:
+        os.killpg(process.pid, signal.SIGKILL)
+        process.wait()
+    assert not (out / "runs" / "PendulumNoVel__core__seed0.json").exists(), "the run finished before the kill"
+    done = subprocess.run(command, capture_output=True, text=True, timeout=300)
+    assert done.returncode == 0, done.stderr
+
+    resumed = json.loads((out / "runs" / "PendulumNoVel__core__seed0.json").read_text())
+    expected = json.loads((tmp_path / "reference" / "runs" / "PendulumNoVel__core__seed0.json").read_text())
+    assert resumed["resumed_from"] > 0 and expected["resumed_from"] is None
+    assert resumed["eval"] == expected["eval"] and resumed["env_steps"] == expected["env_steps"]
+    assert resumed["gate_counts"] == expected["gate_counts"] and resumed["curve"] == expected["curve"]
+    log = "runs/PendulumNoVel__core__seed0.gate.jsonl"
+    assert (out / log).read_text() == (tmp_path / "reference" / log).read_text()
+    assert not checkpoints.exists()  # removed once the result is written
+
+
 def test_ray_backend_writes_the_same_results_as_the_local_pool(tmp_path):
     pytest.importorskip("ray")
     spec = tiny_spec(methods=["core", "ppo"])

@@ -20,6 +20,7 @@ import json
 import multiprocessing
 import os
 import platform
+import shutil
 import sys
 import tempfile
 import time
@@ -161,6 +162,8 @@ class SweepSpec:
     :param eval_seeds: number of held-out matched seeds
     :param hyperparams: folder of the RL-Zoo files (default: the repository's ``hyperparams/``)
     :param overrides: per method, hyperparameters set over its entry (``{core: {gate_every: 2}}``)
+    :param checkpoint_every: iterations between run checkpoints (CORE, PPO-CVaR, TRPO-U: a killed sweep
+        continues those runs from their last checkpoint)
     :param name: a label of the sweep
     """
 
@@ -173,6 +176,7 @@ class SweepSpec:
     eval_seeds: int = 0
     hyperparams: str | None = None
     overrides: Mapping[str, Mapping[str, Any]] = field(default_factory=dict)
+    checkpoint_every: int = 10
     name: str = "sweep"
 
     @classmethod
@@ -219,6 +223,9 @@ class SweepSpec:
         budget = raw.get("budget", suite.budget)
         if not _is_int(budget) or budget < 1:
             raise fail("budget", f"must be an integer >= 1 (environment steps), got {budget!r}")
+        checkpoint_every = raw.get("checkpoint_every", 10)
+        if not _is_int(checkpoint_every) or checkpoint_every < 1:
+            raise fail("checkpoint_every", f"must be an integer >= 1 (iterations), got {checkpoint_every!r}")
         eval_seeds = raw.get("eval_seeds", suite.eval_seeds)
         if not _is_int(eval_seeds) or eval_seeds < 1:
             raise fail("eval_seeds", f"must be an integer >= 1, got {eval_seeds!r}")
@@ -263,6 +270,7 @@ class SweepSpec:
             eval_seeds=int(eval_seeds),
             hyperparams=None if hyperparams is None else os.path.abspath(str(hyperparams)),
             overrides={m: dict(v) for m, v in overrides.items()},
+            checkpoint_every=int(checkpoint_every),
             name=str(raw.get("name", suite_name)),
         )
 
@@ -309,6 +317,7 @@ class SweepSpec:
                 suite=self.suite,
                 hyperparams=self.hyperparams,
                 overrides=dict(self.overrides.get(method, {})),
+                checkpoint_every=self.checkpoint_every,
             )
             for seed in self.seeds
             for task in self.tasks
@@ -360,6 +369,7 @@ class RunSpec:
     suite: str
     hyperparams: str | None = None
     overrides: Mapping[str, Any] = field(default_factory=dict)
+    checkpoint_every: int = 10
 
     @property
     def run_id(self) -> str:
@@ -472,11 +482,14 @@ def _json_safe(value: Any) -> Any:
     return repr(value)
 
 
-def execute_run(run: RunSpec, gate_log_dir: str | None = None) -> dict[str, Any]:
+def execute_run(run: RunSpec, checkpoint_dir: str | None = None) -> dict[str, Any]:
     """Train and evaluate one run; never raises for a failure of the run itself (the record says failed).
 
     :param run: the run
-    :param gate_log_dir: folder of the CORE gate log while training (a temporary one if None)
+    :param checkpoint_dir: the run's checkpoint folder. CORE, PPO-CVaR and TRPO-U save a run checkpoint there
+        every ``run.checkpoint_every`` iterations (with the gate log and the learning curve so far) and continue
+        from the newest good one when it holds one: a killed sweep resumes them mid-run. SB3's PPO and
+        sb3-contrib's RecurrentPPO start over. None: no checkpoints (a temporary folder holds the gate log)
     :return: the result record (schema 1) with the gate log's lines under ``"_gate_log_lines"``
     """
     record: dict[str, Any] = {
@@ -500,13 +513,14 @@ def execute_run(run: RunSpec, gate_log_dir: str | None = None) -> dict[str, Any]
         "success_rate": None,
         "curve": None,
         "gate_log": None,
+        "resumed_from": None,
         "error": None,
         "host": platform.node(),
     }
     with tempfile.TemporaryDirectory(prefix="sb3_core_run_") as tmp:
-        log_path = os.path.join(gate_log_dir or tmp, f"{run.run_id}.gate.jsonl")
+        log_path = os.path.join(checkpoint_dir or tmp, "gate.jsonl")
         try:
-            _train_and_evaluate(run, record, log_path)
+            _train_and_evaluate(run, record, log_path, checkpoint_dir)
             record["status"] = "ok"
         except Exception as error:  # noqa: BLE001  (a failed run is a result: recorded, the sweep goes on)
             record["error"] = {
@@ -520,7 +534,7 @@ def execute_run(run: RunSpec, gate_log_dir: str | None = None) -> dict[str, Any]
     return record
 
 
-def _train_and_evaluate(run: RunSpec, record: dict[str, Any], gate_log_path: str) -> None:
+def _train_and_evaluate(run: RunSpec, record: dict[str, Any], gate_log_path: str, checkpoint_dir: str | None) -> None:
     warnings.filterwarnings("ignore")
     import torch as th
     from stable_baselines3.common.callbacks import BaseCallback, CallbackList
@@ -529,6 +543,8 @@ def _train_and_evaluate(run: RunSpec, record: dict[str, Any], gate_log_path: str
 
     import sb3_core.envs  # noqa: F401
     from sb3_core import GateLogCallback, matched_evaluate
+    from sb3_core.common.base import RiskAwareOnPolicyAlgorithm
+    from sb3_core.common.checkpoints import RunCheckpointCallback, latest_good_checkpoint, resume
     from sb3_core.core import CORE
     from zoo_plugin.validation import eval_kwargs_string
 
@@ -554,9 +570,24 @@ def _train_and_evaluate(run: RunSpec, record: dict[str, Any], gate_log_path: str
         norm_kwargs = {**norm_kwargs, **(eval_kwargs_string(entry.get("normalize_kwargs"), _zoo_namespace()) or {})}
         env = VecNormalize(env, **norm_kwargs)
     policy, kwargs = _constructor_kwargs(entry)
-    model = method.algo_class(policy, env, seed=run.seed, verbose=0, **kwargs)
-
+    resumable = checkpoint_dir is not None and issubclass(method.algo_class, RiskAwareOnPolicyAlgorithm)
     curve: dict[str, list[Any]] = {"timesteps": [], "mean_return": [], "success_rate": []}
+    curve_path = os.path.join(checkpoint_dir, "curve.json") if resumable and checkpoint_dir else None
+    resumed = False
+    model: Any
+    if resumable and checkpoint_dir and latest_good_checkpoint(checkpoint_dir) is not None:
+        # A killed sweep: continue this run from its newest good checkpoint (falls back past damaged ones)
+        model = resume(method.algo_class, checkpoint_dir, env)
+        resumed = True
+        record["resumed_from"] = int(model.num_timesteps)
+        if curve_path and os.path.isfile(curve_path):
+            with open(curve_path, encoding="utf-8") as fh:
+                saved = json.load(fh)
+            # Points after the checkpoint are collected again
+            keep = [i for i, t in enumerate(saved["timesteps"]) if t <= model.num_timesteps]
+            curve = {key: [saved[key][i] for i in keep] for key in curve}
+    else:
+        model = method.algo_class(policy, env, seed=run.seed, verbose=0, **kwargs)
 
     class _Curve(BaseCallback):
         """SB3's rollout/ep_rew_mean (mean of the last 100 training episodes) at the end of every rollout."""
@@ -572,13 +603,18 @@ def _train_and_evaluate(run: RunSpec, record: dict[str, Any], gate_log_path: str
             curve["mean_return"].append(float(np.mean([info["r"] for info in infos])))
             successes = [float(info["success"]) for info in infos if "success" in info]
             curve["success_rate"].append(float(np.mean(successes)) if successes else None)
+            if curve_path is not None:
+                _atomic_write_text(curve_path, json.dumps(curve))
 
     callbacks: list[BaseCallback] = [_Curve()]
+    if resumable and checkpoint_dir:
+        callbacks.append(RunCheckpointCallback(checkpoint_dir, save_freq=run.checkpoint_every, keep=2))
     if isinstance(model, CORE) and model.gate:
-        callbacks.append(GateLogCallback(gate_log_path))
+        callbacks.append(GateLogCallback(gate_log_path, resume=resumed))
         record["gate_log"] = f"runs/{run.run_id}.gate.jsonl"
     start = time.perf_counter()
-    model.learn(run.budget, callback=CallbackList(callbacks))
+    remaining = max(0, run.budget - int(model.num_timesteps))
+    model.learn(remaining, callback=CallbackList(callbacks), reset_num_timesteps=not resumed)
     train_seconds = time.perf_counter() - start
 
     gate_steps = int(getattr(model, "total_gate_env_steps", 0))
@@ -649,7 +685,13 @@ def write_result(results_dir: str | os.PathLike[str], record: dict[str, Any]) ->
         _atomic_write_text(os.path.join(os.fspath(results_dir), record["gate_log"]), "\n".join(lines) + "\n")
     path = result_path(results_dir, record["run_id"])
     _atomic_write_text(path, json.dumps(_json_safe(record), indent=1))
+    # The result is final: the run's checkpoints are not needed any more
+    shutil.rmtree(checkpoint_path(results_dir, record["run_id"]), ignore_errors=True)
     return path
+
+
+def checkpoint_path(results_dir: str | os.PathLike[str], run_id: str) -> str:
+    return os.path.join(os.fspath(results_dir), "checkpoints", run_id)
 
 
 def read_result(path: str | os.PathLike[str]) -> dict[str, Any] | None:
@@ -664,11 +706,12 @@ def read_result(path: str | os.PathLike[str]) -> dict[str, Any] | None:
 
 def _run_in_child(run: RunSpec, results_dir: str) -> None:
     """Body of a local worker process: the child writes its own result (it survives the parent's death)."""
-    write_result(results_dir, execute_run(run))
+    write_result(results_dir, execute_run(run, checkpoint_path(results_dir, run.run_id)))
 
 
-def _ray_task(run: RunSpec) -> dict[str, Any]:
-    return execute_run(run)
+def _ray_task(run: RunSpec, checkpoint_dir: str) -> dict[str, Any]:
+    # On a cluster the checkpoint folder is on the worker's disk: a run resumed on another node starts over
+    return execute_run(run, checkpoint_dir)
 
 
 # ------------------------------------------------------------------------------------------------------ sweep
@@ -870,7 +913,7 @@ def _run_ray(
             ray.init(address=address, log_to_driver=False)
     try:
         remote = ray.remote(num_cpus=1, max_retries=0)(_ray_task)
-        futures = {remote.remote(run): run for run in todo}
+        futures = {remote.remote(run, checkpoint_path(results_dir, run.run_id)): run for run in todo}
         remaining = list(futures)
         while remaining:
             ready, remaining = ray.wait(remaining, num_returns=1)
