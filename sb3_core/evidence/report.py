@@ -258,36 +258,21 @@ def _gate_log_records(results_dir: Path, run: Mapping[str, Any]) -> list[dict[st
     return read_gate_log(path)
 
 
-def write_report(
-    results_dir: str | os.PathLike[str],
-    out_dir: str | os.PathLike[str] | None = None,
-    metric: str = "return",
-    reference: str = "core",
-    lam: float = PAPER_LAMBDA,
-    reps: int = 2000,
-    seed: int = 0,
-    budget_tolerance: float = 0.05,
-) -> Path:
-    """Write ``<out_dir>/report.md`` and its PNG figures for the runs of ``results_dir``; return the path.
+def _unit(metric: str) -> str:
+    """The name of the per-seed score in headings and axis labels."""
+    return "return" if metric == "return" else "success rate"
 
-    Args:
-        results_dir: a results folder (``runs/*.json``).
-        out_dir: where to write (default ``results_dir/report``).
-        metric: ``"return"`` (mean_return) or ``"success"`` (success_rate) as the per-seed score.
-        reference: the method every other is compared with (``reference - method``).
-        lam: lambda of ``Delta J_lambda = Delta Mean + lambda Delta CVaR_40`` (default: the paper's 0.95).
-        reps: bootstrap replicates of the aggregate intervals and the performance profile.
-        seed: seed of those bootstraps.
-        budget_tolerance: the budget-parity audit's PASS threshold on the relative step spread.
-    """
-    if metric not in METRICS:
-        raise ValueError(f"metric must be one of {METRICS}, got {metric!r}")
-    root = Path(results_dir)
-    out = Path(out_dir) if out_dir is not None else root / "report"
-    out.mkdir(parents=True, exist_ok=True)
-    runset = load_runs(root)
-    tasks, score_notes = _tasks(runset.ok, metric)
-    unit = "return" if metric == "return" else "success rate"
+
+def _header_lines(
+    root: Path,
+    runset: RunSet,
+    tasks: Sequence[_Task],
+    score_notes: Sequence[str],
+    metric: str,
+    reference: str,
+    lam: float,
+) -> list[str]:
+    """The title, the reading guide of the tables and the notes on runs without a finite score."""
     md: list[str] = [f"# Evidence report: {root.name}", ""]
     md += [
         f"- Results folder: `{root}`; {len(runset.ok)} ok runs, {len(runset.failed)} failed, "
@@ -308,8 +293,13 @@ def write_report(
         md.append(f"- Note: {note}")
     if score_notes:
         md.append("")
+    return md
 
-    # the family of reference comparisons over all tasks, Holm-adjusted together
+
+def _reference_comparisons(
+    tasks: Sequence[_Task], reference: str, lam: float
+) -> tuple[list[tuple[_Task, str, PairedComparison]], dict[tuple[str, str], float]]:
+    """The family of reference comparisons over all tasks and their Holm-adjusted p per ``(task key, method)``."""
     comparisons: list[tuple[_Task, str, PairedComparison]] = []
     for task in tasks:
         if reference not in task.scores:
@@ -322,230 +312,305 @@ def write_report(
                 comparisons.append((task, method, compare_paired(a, b, lam=lam, alpha=CVAR_ALPHA)))
     holm = holm_adjust([c.p_value for _, _, c in comparisons]) if comparisons else np.array([])
     holm_of = {(t.key, m): float(p) for (t, m, _), p in zip(comparisons, holm, strict=True)}
-    figure_paths: list[Path] = []
+    return comparisons, holm_of
 
-    for task in tasks:
-        slug = _slug(task.name)
-        md += [f"## Task {task.name}", "", f"Environment `{task.key}`.", ""]
-        methods = sort_methods(list(task.scores))
-        summaries = {m: summary(list(task.scores[m].values())) for m in methods}
-        dec = _decimals([v for m in methods for v in task.scores[m].values()])
-        md += [f"### Per-method summary over seeds ({unit}; Table III shape)", ""]
-        md += _table(
-            ["method", "n seeds", "mean", "worst", "CVaR_40", "CI95"],
+
+def _summary_section(summaries: Mapping[str, Summary], dec: int, unit: str) -> list[str]:
+    """The per-method summary over seeds of a task (Table III's shape)."""
+    md = [f"### Per-method summary over seeds ({unit}; Table III shape)", ""]
+    md += _table(
+        ["method", "n seeds", "mean", "worst", "CVaR_40", "CI95"],
+        [
             [
-                [
-                    method_label(m),
-                    str(sm.n),
-                    _fmt(sm.mean, digits=dec),
-                    _fmt(sm.worst, digits=dec),
-                    _fmt(sm.cvar, digits=dec),
-                    _ci(sm, dec),
-                ]
-                for m, sm in summaries.items()
+                method_label(m),
+                str(sm.n),
+                _fmt(sm.mean, digits=dec),
+                _fmt(sm.worst, digits=dec),
+                _fmt(sm.cvar, digits=dec),
+                _ci(sm, dec),
+            ]
+            for m, sm in summaries.items()
+        ],
+    )
+    md.append("")
+    return md
+
+
+def _paired_section(
+    task_comparisons: Sequence[tuple[str, PairedComparison, float]], reference: str, lam: float, dec: int
+) -> list[str]:
+    """The paired comparisons ``reference - method`` of a task (Table IV's shape), given as (method, cmp, Holm p)."""
+    rows = [
+        [
+            f"{method_label(reference)} - {method_label(method)}",
+            str(cmp.n),
+            _fmt(cmp.delta_mean, True, dec),
+            _fmt(cmp.delta_worst, True, dec),
+            _fmt(cmp.delta_cvar, True, dec),
+            _fmt(cmp.delta_j, True, dec),
+            _fmt_p(cmp.p_value),
+            _fmt_p(p_h),
+            _fmt(cmp.cohens_d, True, 3),
+            _reading(cmp, p_h, reference),
+        ]
+        for method, cmp, p_h in task_comparisons
+    ]
+    md = [f"### Paired comparisons, {method_label(reference)} - method (Table IV shape)", ""]
+    if rows:
+        md += _table(
+            [
+                "comparison",
+                "n pairs",
+                "Delta mean",
+                "Delta worst",
+                "Delta CVaR_40",
+                f"Delta J_lambda (lambda={lam:g})",
+                "p (sign-flip)",
+                "p (Holm)",
+                "d_z",
+                "reading",
             ],
+            rows,
         )
-        md.append("")
-        rows = []
-        for t, method, cmp in comparisons:
-            if t is not task:
-                continue
-            p_h = holm_of[(task.key, method)]
-            rows.append(
-                [
-                    f"{method_label(reference)} - {method_label(method)}",
-                    str(cmp.n),
-                    _fmt(cmp.delta_mean, True, dec),
-                    _fmt(cmp.delta_worst, True, dec),
-                    _fmt(cmp.delta_cvar, True, dec),
-                    _fmt(cmp.delta_j, True, dec),
-                    _fmt_p(cmp.p_value),
-                    _fmt_p(p_h),
-                    _fmt(cmp.cohens_d, True, 3),
-                    _reading(cmp, p_h, reference),
-                ]
+    else:
+        md.append(f"No paired comparison: `{reference}` has no runs on this task, or no other method does.")
+    md.append("")
+    return md
+
+
+def _ablation_section(task: _Task, summaries: Mapping[str, Summary], dec: int) -> list[str]:
+    """The ablations of CORE on a task and their gate x history interaction residual (empty without ablations)."""
+    if "core" not in task.scores or not any(m in task.scores for m in ABLATIONS):
+        return []
+    md = ["### Ablations (full = CORE)", ""]
+    abl_rows = []
+    for m in ("core", *ABLATIONS):
+        if m not in task.scores:
+            continue
+        sm = summaries[m]
+        if m == "core":
+            abl_rows.append([method_label(m), str(sm.n), _fmt(sm.mean, digits=dec), _fmt(sm.cvar, digits=dec), "", ""])
+            continue
+        a, b = _paired(task, m, "core")
+        delta = _fmt(float(np.mean(a - b)), True, dec) if a.size else "n/a"
+        abl_rows.append(
+            [
+                method_label(m),
+                str(sm.n),
+                _fmt(sm.mean, digits=dec),
+                _fmt(sm.cvar, digits=dec),
+                delta,
+                str(a.size),
+            ]
+        )
+    md += _table(["variant", "n seeds", "mean", "CVaR_40", "variant - full (paired mean)", "n pairs"], abl_rows)
+    md.append("")
+    four = ("core", "core_no_gate", "core_no_history", "core_no_history_no_gate")
+    if not all(m in task.scores for m in four):
+        return md + [
+            "Interaction residual: needs core, core_no_gate, core_no_history and core_no_history_no_gate on this task.",
+            "",
+        ]
+    seeds = sorted(set.intersection(*(set(task.scores[m]) for m in four)))
+    if seeds:
+        arrays = [[task.scores[m][s] for s in seeds] for m in four]
+        res = interaction_residual(*arrays)
+        md += [
+            "Gate x history interaction residual r = J(full) - J(no gate) - J(no history) + "
+            "J(no history + no gate), per paired seed: "
+            f"mean {_fmt(res.mean, True, dec)} over {res.n} seeds "
+            f"(sign-flip p = {_fmt_p(res.p_value)}, not adjusted for multiplicity"
+            f"{'; not significant' if res.p_value >= SIGNIFICANCE else ''}). "
+            "r < 0: removing both costs more than the two removals separately (worse than additive).",
+            "",
+        ]
+    return md
+
+
+def _scenario_section(
+    matrix: Mapping[str, Mapping[str, float]], presets: Sequence[str], dec: int, unit: str
+) -> list[str]:
+    """The scenario matrix of a task: mean score per method and shift preset, best in bold (empty without presets)."""
+    if not presets:
+        return []
+    md = [f"### Scenario matrix (mean {unit} over seeds per shift preset; best in bold)", ""]
+    best = {p: max((matrix[m][p] for m in matrix if p in matrix[m]), default=math.nan) for p in presets}
+    srows = []
+    for m in sort_methods(list(matrix)):
+        cells = []
+        for p in presets:
+            v = matrix[m].get(p)
+            cell = _fmt(v, digits=dec)
+            cells.append(f"**{cell}**" if v is not None and v == best[p] else cell)
+        srows.append([method_label(m), *cells])
+    md += _table(["method", *presets], srows)
+    md.append("")
+    return md
+
+
+def _closest_pair_outcomes(
+    task: _Task, reference: str, other: str, metric: str
+) -> tuple[dict[str, np.ndarray], list[int]]:
+    """The primary-preset episode outcomes of ``reference`` and ``other`` pooled over their paired seeds."""
+    seeds = sorted(set(task.scores[reference]) & set(task.scores[other]))
+    pooled: dict[str, np.ndarray] = {}
+    for m in (reference, other):
+        chunks = []
+        for s in seeds:
+            run = task.runs[m][s]
+            primary = str((run.get("eval") or {}).get("primary_preset", ""))
+            vals = _preset_values(run, primary, metric)
+            if vals is not None:
+                chunks.append(vals)
+        if chunks:
+            pooled[m] = np.concatenate(chunks)
+    return pooled, seeds
+
+
+def _training_curves(task: _Task, metric: str) -> dict[str, list[tuple[Any, Any]]]:
+    """The training curves ``(timesteps, values)`` of a task's runs per method."""
+    curves: dict[str, list[tuple[Any, Any]]] = {}
+    for m in sort_methods(list(task.runs)):
+        for run in task.runs[m].values():
+            c = run.get("curve") or {}
+            ys = c.get("success_rate") if metric == "success" and c.get("success_rate") else c.get("mean_return")
+            if c.get("timesteps") and ys:
+                curves.setdefault(m, []).append((c["timesteps"], ys))
+    return curves
+
+
+def _gate_run(task: _Task, reference: str) -> dict[str, Any] | None:
+    """The first run with a gate log of a task, the reference's first, then the lowest seed in method order."""
+    for m in [reference, *sort_methods(list(task.runs))]:
+        for s in sorted(task.runs.get(m, {})):
+            if task.runs[m][s].get("gate_log"):
+                return task.runs[m][s]
+    return None
+
+
+def _task_figures(
+    task: _Task,
+    root: Path,
+    out: Path,
+    *,
+    summaries: Mapping[str, Summary],
+    task_comparisons: Sequence[tuple[str, PairedComparison, float]],
+    matrix: Mapping[str, Mapping[str, float]],
+    presets: Sequence[str],
+    metric: str,
+    reference: str,
+) -> list[str]:
+    """Draw the figures of a task into ``out`` and list them (with a note when the gate log is missing)."""
+    slug = _slug(task.name)
+    unit = _unit(metric)
+    md: list[str] = []
+    task_figs: list[tuple[str, Path]] = []
+    if summaries:
+        task_figs.append(
+            (
+                "mean vs CVaR_40",
+                figures.mean_vs_cvar(
+                    summaries, out / f"mean_vs_cvar_{slug}.png", f"{task.name}: mean vs CVaR$_{{40}}$", unit
+                ),
             )
-        md += [f"### Paired comparisons, {method_label(reference)} - method (Table IV shape)", ""]
-        if rows:
-            md += _table(
-                [
-                    "comparison",
-                    "n pairs",
-                    "Delta mean",
-                    "Delta worst",
-                    "Delta CVaR_40",
-                    f"Delta J_lambda (lambda={lam:g})",
-                    "p (sign-flip)",
-                    "p (Holm)",
-                    "d_z",
-                    "reading",
-                ],
-                rows,
+        )
+    closest = [(abs(c.delta_mean), m) for m, c, _ in task_comparisons]
+    if closest:
+        pooled, seeds = _closest_pair_outcomes(task, reference, min(closest)[1], metric)
+        if len(pooled) == 2:
+            task_figs.append(
+                (
+                    f"{'return' if metric == 'return' else 'success'} CDFs of the closest pair",
+                    figures.outcome_cdfs(
+                        pooled,
+                        out / f"cdf_{slug}.png",
+                        f"{task.name}: closest pair, {len(seeds)} paired seeds pooled",
+                        "episode return" if metric == "return" else "episode success (0/1)",
+                    ),
+                )
+            )
+    if presets:
+        task_figs.append(
+            (
+                "scenario matrix",
+                figures.scenario_matrix(
+                    matrix, out / f"scenario_{slug}.png", f"{task.name}: scenario matrix", f"mean {unit}", presets
+                ),
+            )
+        )
+    curves = _training_curves(task, metric)
+    if curves:
+        task_figs.append(
+            (
+                "learning curves",
+                figures.learning_curves(
+                    curves,
+                    out / f"curves_{slug}.png",
+                    f"{task.name}: learning curves",
+                    "training success rate" if metric == "success" else "training episode return",
+                ),
+            )
+        )
+    gate_run = _gate_run(task, reference)
+    if gate_run is not None:
+        records = _gate_log_records(root, gate_run)
+        if records:
+            task_figs.append(
+                (
+                    f"gate timeline of {gate_run['run_id']}",
+                    figures.gate_timeline(
+                        records, out / f"gate_timeline_{slug}.png", f"{task.name}: gate of {gate_run['run_id']}"
+                    ),
+                )
             )
         else:
-            md.append(f"No paired comparison: `{reference}` has no runs on this task, or no other method does.")
+            md += [f"Gate log of {gate_run['run_id']} missing or empty: no gate timeline.", ""]
+    if task_figs:
+        md += ["### Figures", ""]
+        md += [f"- {name}: ![{name}]({p.name})" for name, p in task_figs]
         md.append("")
+    return md
 
-        # ablations
-        if "core" in task.scores and any(m in task.scores for m in ABLATIONS):
-            md += ["### Ablations (full = CORE)", ""]
-            abl_rows = []
-            for m in ("core", *ABLATIONS):
-                if m not in task.scores:
-                    continue
-                sm = summaries[m]
-                if m == "core":
-                    abl_rows.append(
-                        [method_label(m), str(sm.n), _fmt(sm.mean, digits=dec), _fmt(sm.cvar, digits=dec), "", ""]
-                    )
-                    continue
-                a, b = _paired(task, m, "core")
-                delta = _fmt(float(np.mean(a - b)), True, dec) if a.size else "n/a"
-                abl_rows.append(
-                    [
-                        method_label(m),
-                        str(sm.n),
-                        _fmt(sm.mean, digits=dec),
-                        _fmt(sm.cvar, digits=dec),
-                        delta,
-                        str(a.size),
-                    ]
-                )
-            md += _table(["variant", "n seeds", "mean", "CVaR_40", "variant - full (paired mean)", "n pairs"], abl_rows)
-            md.append("")
-            four = ("core", "core_no_gate", "core_no_history", "core_no_history_no_gate")
-            if all(m in task.scores for m in four):
-                seeds = sorted(set.intersection(*(set(task.scores[m]) for m in four)))
-                if seeds:
-                    arrays = [[task.scores[m][s] for s in seeds] for m in four]
-                    res = interaction_residual(*arrays)
-                    md += [
-                        "Gate x history interaction residual r = J(full) - J(no gate) - J(no history) + "
-                        "J(no history + no gate), per paired seed: "
-                        f"mean {_fmt(res.mean, True, dec)} over {res.n} seeds "
-                        f"(sign-flip p = {_fmt_p(res.p_value)}, not adjusted for multiplicity"
-                        f"{'; not significant' if res.p_value >= SIGNIFICANCE else ''}). "
-                        "r < 0: removing both costs more than the two removals separately (worse than additive).",
-                        "",
-                    ]
-            else:
-                md += [
-                    "Interaction residual: needs core, core_no_gate, core_no_history and core_no_history_no_gate "
-                    "on this task.",
-                    "",
-                ]
 
-        # scenario matrix
-        matrix, presets = _scenario(task, metric)
-        if presets:
-            md += [f"### Scenario matrix (mean {unit} over seeds per shift preset; best in bold)", ""]
-            best = {p: max((matrix[m][p] for m in matrix if p in matrix[m]), default=math.nan) for p in presets}
-            srows = []
-            for m in sort_methods(list(matrix)):
-                cells = []
-                for p in presets:
-                    v = matrix[m].get(p)
-                    cell = _fmt(v, digits=dec)
-                    cells.append(f"**{cell}**" if v is not None and v == best[p] else cell)
-                srows.append([method_label(m), *cells])
-            md += _table(["method", *presets], srows)
-            md.append("")
+def _task_section(
+    task: _Task,
+    root: Path,
+    out: Path,
+    comparisons: Sequence[tuple[_Task, str, PairedComparison]],
+    holm_of: Mapping[tuple[str, str], float],
+    metric: str,
+    reference: str,
+    lam: float,
+) -> list[str]:
+    """The section of one task: summary, paired comparisons, ablations, scenario matrix and figures."""
+    md = [f"## Task {task.name}", "", f"Environment `{task.key}`.", ""]
+    methods = sort_methods(list(task.scores))
+    summaries = {m: summary(list(task.scores[m].values())) for m in methods}
+    dec = _decimals([v for m in methods for v in task.scores[m].values()])
+    unit = _unit(metric)
+    task_comparisons = [(m, c, holm_of[(task.key, m)]) for t, m, c in comparisons if t is task]
+    matrix, presets = _scenario(task, metric)
+    md += _summary_section(summaries, dec, unit)
+    md += _paired_section(task_comparisons, reference, lam, dec)
+    md += _ablation_section(task, summaries, dec)
+    md += _scenario_section(matrix, presets, dec, unit)
+    md += _task_figures(
+        task,
+        root,
+        out,
+        summaries=summaries,
+        task_comparisons=task_comparisons,
+        matrix=matrix,
+        presets=presets,
+        metric=metric,
+        reference=reference,
+    )
+    return md
 
-        # figures of the task
-        task_figs: list[tuple[str, Path]] = []
-        if summaries:
-            task_figs.append(
-                (
-                    "mean vs CVaR_40",
-                    figures.mean_vs_cvar(
-                        summaries, out / f"mean_vs_cvar_{slug}.png", f"{task.name}: mean vs CVaR$_{{40}}$", unit
-                    ),
-                )
-            )
-        closest = [(abs(c.delta_mean), m) for t, m, c in comparisons if t is task]
-        if closest:
-            other = min(closest)[1]
-            seeds = sorted(set(task.scores[reference]) & set(task.scores[other]))
-            pooled: dict[str, np.ndarray] = {}
-            for m in (reference, other):
-                chunks = []
-                for s in seeds:
-                    run = task.runs[m][s]
-                    primary = str((run.get("eval") or {}).get("primary_preset", ""))
-                    vals = _preset_values(run, primary, metric)
-                    if vals is not None:
-                        chunks.append(vals)
-                if chunks:
-                    pooled[m] = np.concatenate(chunks)
-            if len(pooled) == 2:
-                task_figs.append(
-                    (
-                        f"{'return' if metric == 'return' else 'success'} CDFs of the closest pair",
-                        figures.outcome_cdfs(
-                            pooled,
-                            out / f"cdf_{slug}.png",
-                            f"{task.name}: closest pair, {len(seeds)} paired seeds pooled",
-                            "episode return" if metric == "return" else "episode success (0/1)",
-                        ),
-                    )
-                )
-        if presets:
-            task_figs.append(
-                (
-                    "scenario matrix",
-                    figures.scenario_matrix(
-                        matrix, out / f"scenario_{slug}.png", f"{task.name}: scenario matrix", f"mean {unit}", presets
-                    ),
-                )
-            )
-        curves: dict[str, list[tuple[Any, Any]]] = {}
-        for m in sort_methods(list(task.runs)):
-            for run in task.runs[m].values():
-                c = run.get("curve") or {}
-                ys = c.get("success_rate") if metric == "success" and c.get("success_rate") else c.get("mean_return")
-                if c.get("timesteps") and ys:
-                    curves.setdefault(m, []).append((c["timesteps"], ys))
-        if curves:
-            task_figs.append(
-                (
-                    "learning curves",
-                    figures.learning_curves(
-                        curves,
-                        out / f"curves_{slug}.png",
-                        f"{task.name}: learning curves",
-                        "training success rate" if metric == "success" else "training episode return",
-                    ),
-                )
-            )
-        gate_run = None
-        for m in [reference, *sort_methods(list(task.runs))]:
-            for s in sorted(task.runs.get(m, {})):
-                if task.runs[m][s].get("gate_log"):
-                    gate_run = task.runs[m][s]
-                    break
-            if gate_run is not None:
-                break
-        if gate_run is not None:
-            records = _gate_log_records(root, gate_run)
-            if records:
-                task_figs.append(
-                    (
-                        f"gate timeline of {gate_run['run_id']}",
-                        figures.gate_timeline(
-                            records, out / f"gate_timeline_{slug}.png", f"{task.name}: gate of {gate_run['run_id']}"
-                        ),
-                    )
-                )
-            else:
-                md += [f"Gate log of {gate_run['run_id']} missing or empty: no gate timeline.", ""]
-        if task_figs:
-            md += ["### Figures", ""]
-            md += [f"- {name}: ![{name}]({p.name})" for name, p in task_figs]
-            md.append("")
-        figure_paths += [p for _, p in task_figs]
 
-    # aggregate over tasks
-    md += ["## Aggregate over tasks (rliable)", ""]
+def _aggregate_input(tasks: Sequence[_Task], metric: str) -> tuple[dict[str, np.ndarray], list[str], str]:
+    """The normalised ``(n_seeds, n_tasks)`` scores per method, the methods left out (and why), the note on the
+    normalisation."""
     agg_input = {}
     task_by_key = {t.key: t for t in tasks}
     if metric == "return":
@@ -576,6 +641,13 @@ def write_report(
             seeds = sorted(task_by_key[k].scores[m])
             cols.append([normalised[k][m][seeds.index(s)] for s in common])
         agg_input[m] = np.asarray(cols, dtype=np.float64).T  # (n_seeds, n_tasks)
+    return agg_input, left_out, norm_note
+
+
+def _aggregate_section(tasks: Sequence[_Task], out: Path, metric: str, reps: int, seed: int) -> list[str]:
+    """The aggregate over tasks (rliable IQM and mean, performance profile) and its two figures."""
+    md = ["## Aggregate over tasks (rliable)", ""]
+    agg_input, left_out, norm_note = _aggregate_input(tasks, metric)
     md += [
         norm_note
         + f" IQM and mean over (seed, task) with 95% stratified-bootstrap percentile intervals ({reps} replicates, "
@@ -584,48 +656,48 @@ def write_report(
     ]
     if left_out:
         md += ["Left out of the aggregate: " + "; ".join(left_out) + ".", ""]
-    if agg_input:
-        try:
-            estimates = aggregate_estimates(agg_input, reps=reps, seed=seed)
-            profile = performance_profile(agg_input, reps=reps, seed=seed)
-        except ImportError as exc:
-            md += [f"Aggregate unavailable: {exc}", ""]
-        else:
-            md += _table(
-                ["method", "n seeds", "n tasks", "IQM", "IQM 95% CI", "mean", "mean 95% CI"],
-                [
-                    [
-                        method_label(m),
-                        str(agg_input[m].shape[0]),
-                        str(agg_input[m].shape[1]),
-                        _fmt(e["iqm"].point, digits=3),
-                        f"[{_fmt(e['iqm'].low, digits=3)}, {_fmt(e['iqm'].high, digits=3)}]",
-                        _fmt(e["mean"].point, digits=3),
-                        f"[{_fmt(e['mean'].low, digits=3)}, {_fmt(e['mean'].high, digits=3)}]",
-                    ]
-                    for m, e in ((m, estimates[m]) for m in sort_methods(list(estimates)))
-                ],
-            )
-            label = "normalised return" if metric == "return" else "success rate"
-            agg_path = figures.aggregate_intervals(
-                estimates, out / "aggregate.png", f"Aggregate over {len(tasks)} task(s)", label
-            )
-            prof_path = figures.performance_profile_plot(
-                profile, out / "performance_profile.png", "Performance profile", f"{label} threshold tau"
-            )
-            figure_paths += [agg_path, prof_path]
-            md += [
-                "",
-                f"- aggregate IQM and mean: ![aggregate]({agg_path.name})",
-                f"- performance profile: ![performance profile]({prof_path.name})",
-                "",
+    if not agg_input:
+        return md + ["No method has scores on every task.", ""]
+    try:
+        estimates = aggregate_estimates(agg_input, reps=reps, seed=seed)
+        profile = performance_profile(agg_input, reps=reps, seed=seed)
+    except ImportError as exc:
+        return md + [f"Aggregate unavailable: {exc}", ""]
+    md += _table(
+        ["method", "n seeds", "n tasks", "IQM", "IQM 95% CI", "mean", "mean 95% CI"],
+        [
+            [
+                method_label(m),
+                str(agg_input[m].shape[0]),
+                str(agg_input[m].shape[1]),
+                _fmt(e["iqm"].point, digits=3),
+                f"[{_fmt(e['iqm'].low, digits=3)}, {_fmt(e['iqm'].high, digits=3)}]",
+                _fmt(e["mean"].point, digits=3),
+                f"[{_fmt(e['mean'].low, digits=3)}, {_fmt(e['mean'].high, digits=3)}]",
             ]
-    else:
-        md += ["No method has scores on every task.", ""]
+            for m, e in ((m, estimates[m]) for m in sort_methods(list(estimates)))
+        ],
+    )
+    label = "normalised return" if metric == "return" else "success rate"
+    agg_path = figures.aggregate_intervals(
+        estimates, out / "aggregate.png", f"Aggregate over {len(tasks)} task(s)", label
+    )
+    prof_path = figures.performance_profile_plot(
+        profile, out / "performance_profile.png", "Performance profile", f"{label} threshold tau"
+    )
+    md += [
+        "",
+        f"- aggregate IQM and mean: ![aggregate]({agg_path.name})",
+        f"- performance profile: ![performance profile]({prof_path.name})",
+        "",
+    ]
+    return md
 
-    # budget parity
-    audit = budget_parity(runset.ok, tolerance=budget_tolerance)
-    md += ["## Budget-parity audit (environment steps)", ""]
+
+def _budget_section(runs: Sequence[Mapping[str, Any]], tasks: Sequence[_Task], tolerance: float) -> list[str]:
+    """The budget-parity audit: env steps (total, train, gate) per task and method, and the spread per task."""
+    audit = budget_parity(runs, tolerance=tolerance)
+    md = ["## Budget-parity audit (environment steps)", ""]
     md += [
         f"Max relative spread of mean total env steps between methods of a task: "
         f"{100 * audit.max_rel_delta:.2f}% (tolerance {100 * audit.tolerance:.0f}%): **{audit.flag}**. "
@@ -656,9 +728,12 @@ def write_report(
         ["task", "method", "runs", "budget", "total mean (min-max)", "train mean", "gate mean", "gate share"], brows
     )
     md.append("")
+    return md
 
-    # failures
-    md += ["## Failed runs", ""]
+
+def _failed_section(runset: RunSet) -> list[str]:
+    """The failed runs with their error, then the unreadable run files."""
+    md = ["## Failed runs", ""]
     if runset.failed:
         frows = []
         for r in runset.failed:
@@ -680,9 +755,12 @@ def write_report(
     md.append("")
     if runset.unreadable:
         md += ["Unreadable files:", ""] + [f"- `{p}`: {reason}" for p, reason in runset.unreadable] + [""]
+    return md
 
-    # versions and config
-    md += ["## Versions and configuration", ""]
+
+def _versions_section(runset: RunSet) -> list[str]:
+    """The package versions of all runs, the distinct configs per method and the sweep spec."""
+    md = ["## Versions and configuration", ""]
     versions: dict[str, set[str]] = {}
     for r in runset.ok + runset.failed:
         for k, v in (r.get("versions") or {}).items():
@@ -706,12 +784,55 @@ def write_report(
             ]
     if runset.spec_text is not None:
         md += ["Sweep spec (`spec.yaml`):", "", "```yaml", runset.spec_text.rstrip("\n"), "```", ""]
+    return md
 
-    report = out / "report.md"
-    tmp = report.with_name("report.md.tmp")
+
+def _write_atomically(path: Path, md: Sequence[str]) -> Path:
+    """Write the lines ``md`` to ``path`` through a temporary file and a rename; return ``path``."""
+    tmp = path.with_name(f"{path.name}.tmp")
     tmp.write_text("\n".join(md) + "\n", encoding="utf-8")
-    os.replace(tmp, report)
-    return report
+    os.replace(tmp, path)
+    return path
+
+
+def write_report(
+    results_dir: str | os.PathLike[str],
+    out_dir: str | os.PathLike[str] | None = None,
+    metric: str = "return",
+    reference: str = "core",
+    lam: float = PAPER_LAMBDA,
+    reps: int = 2000,
+    seed: int = 0,
+    budget_tolerance: float = 0.05,
+) -> Path:
+    """Write ``<out_dir>/report.md`` and its PNG figures for the runs of ``results_dir``; return the path.
+
+    Args:
+        results_dir: a results folder (``runs/*.json``).
+        out_dir: where to write (default ``results_dir/report``).
+        metric: ``"return"`` (mean_return) or ``"success"`` (success_rate) as the per-seed score.
+        reference: the method every other is compared with (``reference - method``).
+        lam: lambda of ``Delta J_lambda = Delta Mean + lambda Delta CVaR_40`` (default: the paper's 0.95).
+        reps: bootstrap replicates of the aggregate intervals and the performance profile.
+        seed: seed of those bootstraps.
+        budget_tolerance: the budget-parity audit's PASS threshold on the relative step spread.
+    """
+    if metric not in METRICS:
+        raise ValueError(f"metric must be one of {METRICS}, got {metric!r}")
+    root = Path(results_dir)
+    out = Path(out_dir) if out_dir is not None else root / "report"
+    out.mkdir(parents=True, exist_ok=True)
+    runset = load_runs(root)
+    tasks, score_notes = _tasks(runset.ok, metric)
+    md = _header_lines(root, runset, tasks, score_notes, metric, reference, lam)
+    comparisons, holm_of = _reference_comparisons(tasks, reference, lam)
+    for task in tasks:
+        md += _task_section(task, root, out, comparisons, holm_of, metric, reference, lam)
+    md += _aggregate_section(tasks, out, metric, reps, seed)
+    md += _budget_section(runset.ok, tasks, budget_tolerance)
+    md += _failed_section(runset)
+    md += _versions_section(runset)
+    return _write_atomically(out / "report.md", md)
 
 
 def main(argv: Sequence[str] | None = None) -> int:
