@@ -516,10 +516,14 @@ class RiskAwareOnPolicyAlgorithm(OnPolicyAlgorithm):
         parts = list(new_obs.values()) if isinstance(new_obs, dict) else [new_obs]
         terminals = [info["terminal_observation"] for info in infos if info.get("terminal_observation") is not None]
         # The common case in one vectorised check per array; the per-env loop only runs to name the culprits
-        if np.isfinite(rewards).all() and all(np.isfinite(part).all() for part in parts) and not any(
-            not np.isfinite(part).all()
-            for terminal in terminals
-            for part in (terminal.values() if isinstance(terminal, dict) else [terminal])
+        if (
+            np.isfinite(rewards).all()
+            and all(np.isfinite(part).all() for part in parts)
+            and not any(
+                not np.isfinite(part).all()
+                for terminal in terminals
+                for part in (terminal.values() if isinstance(terminal, dict) else [terminal])
+            )
         ):
             return False
         problems = []
