@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 import pytest
 from scipy import stats as scipy_stats
@@ -37,6 +39,8 @@ def test_permutation_test_monte_carlo_beyond_twenty_pairs() -> None:
 def test_cohens_d_and_holm_by_hand() -> None:
     # d = (1, 2, 3): mean 2, sd 1
     assert paired_cohens_d([1, 2, 3], [0, 0, 0]) == pytest.approx(2.0)
+    # identical differences up to rounding (0.3 - 0.0 vs 0.4 - 0.1): no effect size, not 10^15
+    assert math.isnan(paired_cohens_d([0.0, 0.1], [0.3, 0.4]))
     # p = (0.01, 0.04, 0.03), m = 3: sorted 0.01*3 = 0.03, 0.03*2 = 0.06, 0.04*1 = 0.04 -> monotone 0.06
     np.testing.assert_allclose(holm_adjust([0.01, 0.04, 0.03]), [0.03, 0.06, 0.06])
     np.testing.assert_allclose(holm_adjust([0.5, 0.9]), [1.0, 1.0])

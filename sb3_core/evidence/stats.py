@@ -58,12 +58,16 @@ def paired_permutation_test(
 
 
 def paired_cohens_d(candidate: ArrayLike, baseline: ArrayLike) -> float:
-    """Paired effect size d_z = mean(d) / sd(d) (sample sd, ddof = 1); NaN with fewer than 2 pairs or sd = 0."""
+    """Paired effect size d_z = mean(d) / sd(d) (sample sd, ddof = 1); NaN with fewer than 2 pairs or sd = 0.
+
+    An sd at rounding level (identical differences such as 0.3 - 0.0 and 0.4 - 0.1) counts as 0: dividing by it
+    would print an effect size of 10^15."""
     d = _pairs(candidate, baseline)
     if d.size < 2:
         return math.nan
     sd = float(d.std(ddof=1))
-    return float(d.mean()) / sd if sd > 0 else math.nan
+    scale = max(float(np.abs(d).max()), 1e-300)
+    return float(d.mean()) / sd if sd > 1e-9 * scale else math.nan
 
 
 def holm_adjust(p_values: ArrayLike) -> np.ndarray:
