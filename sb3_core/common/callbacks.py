@@ -9,6 +9,7 @@ from typing import IO, Any
 
 from stable_baselines3.common.callbacks import BaseCallback
 
+from sb3_core.common.files import atomic_write_text
 from sb3_core.common.records import GateRecord
 
 
@@ -82,12 +83,7 @@ class GateLogCallback(GateCallback):
             dropped = before - len(kept)
         if not torn.strip() and not dropped and not missing_newline:
             return
-        tmp = f"{self.path}.{os.getpid()}.tmp"
-        with open(tmp, "w", encoding="utf-8") as fh:
-            fh.write("".join(line + "\n" for line in kept))
-            fh.flush()
-            os.fsync(fh.fileno())
-        os.replace(tmp, self.path)
+        atomic_write_text(self.path, "".join(line + "\n" for line in kept))
         if torn.strip():
             warnings.warn(f"{self.path}: removed a torn last line (a run killed mid-write): {torn[:80]!r}")
         if dropped:

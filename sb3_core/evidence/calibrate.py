@@ -46,6 +46,7 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from sb3_core.common.callbacks import read_gate_log
+from sb3_core.common.files import atomic_write_text
 from sb3_core.common.gate import decide
 
 __all__ = [
@@ -422,11 +423,9 @@ def write_calibration(result: dict[str, Any], out: str | os.PathLike[str]) -> tu
     """Write ``result`` as JSON to ``out`` and the YAML snippet beside it (same name, ``.yaml``)."""
     path = Path(out)
     path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(path.name + ".tmp")
-    tmp.write_text(json.dumps(result, indent=2, sort_keys=False) + "\n", encoding="utf-8")
-    os.replace(tmp, path)
+    atomic_write_text(path, json.dumps(result, indent=2, sort_keys=False) + "\n")
     yaml_path = path.with_suffix(".yaml")
-    yaml_path.write_text(yaml_snippet(result), encoding="utf-8")
+    atomic_write_text(yaml_path, yaml_snippet(result))
     return path, yaml_path
 
 

@@ -29,6 +29,7 @@ from typing import Any
 
 import numpy as np
 
+from sb3_core.common.files import atomic_write_text
 from sb3_core.evidence import figures
 from sb3_core.evidence.figures import method_label, sort_methods
 from sb3_core.evidence.stats import (
@@ -789,9 +790,7 @@ def _versions_section(runset: RunSet) -> list[str]:
 
 def _write_atomically(path: Path, md: Sequence[str]) -> Path:
     """Write the lines ``md`` to ``path`` through a temporary file and a rename; return ``path``."""
-    tmp = path.with_name(f"{path.name}.tmp")
-    tmp.write_text("\n".join(md) + "\n", encoding="utf-8")
-    os.replace(tmp, path)
+    atomic_write_text(path, "\n".join(md) + "\n")
     return path
 
 

@@ -34,6 +34,8 @@ from typing import Any
 import numpy as np
 import yaml
 
+from sb3_core.common.files import atomic_write_text
+
 SCHEMA_VERSION = 1
 #: First held-out evaluation seed: far from the training seeds (0, 1, ...) and the gate's draws.
 EVAL_SEED_BASE = 1_000_000
@@ -604,7 +606,7 @@ def _train_and_evaluate(run: RunSpec, record: dict[str, Any], gate_log_path: str
             successes = [float(info["success"]) for info in infos if "success" in info]
             curve["success_rate"].append(float(np.mean(successes)) if successes else None)
             if curve_path is not None:
-                _atomic_write_text(curve_path, json.dumps(curve))
+                atomic_write_text(curve_path, json.dumps(curve))
 
     callbacks: list[BaseCallback] = [_Curve()]
     if resumable and checkpoint_dir:
@@ -656,23 +658,6 @@ def _train_and_evaluate(run: RunSpec, record: dict[str, Any], gate_log_path: str
 
 
 # ---------------------------------------------------------------------------------------------------- results
-def _atomic_write_text(path: str, text: str) -> None:
-    """Temporary file in the same folder, fsync, rename: a kill leaves the old file or the new one."""
-    folder = os.path.dirname(os.path.abspath(path))
-    os.makedirs(folder, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=f".{os.path.basename(path)}.", suffix=".tmp", dir=folder)
-    try:
-        with os.fdopen(fd, "w", encoding="utf-8") as fh:
-            fh.write(text)
-            fh.flush()
-            os.fsync(fh.fileno())
-        os.replace(tmp, path)
-    except BaseException:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-        raise
-
-
 def result_path(results_dir: str | os.PathLike[str], run_id: str) -> str:
     return os.path.join(os.fspath(results_dir), "runs", f"{run_id}.json")
 
@@ -682,9 +667,9 @@ def write_result(results_dir: str | os.PathLike[str], record: dict[str, Any]) ->
     record = dict(record)
     lines = record.pop("_gate_log_lines", None)
     if lines is not None and record.get("gate_log"):
-        _atomic_write_text(os.path.join(os.fspath(results_dir), record["gate_log"]), "\n".join(lines) + "\n")
+        atomic_write_text(os.path.join(os.fspath(results_dir), record["gate_log"]), "\n".join(lines) + "\n")
     path = result_path(results_dir, record["run_id"])
-    _atomic_write_text(path, json.dumps(_json_safe(record), indent=1))
+    atomic_write_text(path, json.dumps(_json_safe(record), indent=1))
     # The result is final: the run's checkpoints are not needed any more
     shutil.rmtree(checkpoint_path(results_dir, record["run_id"]), ignore_errors=True)
     return path
@@ -782,7 +767,7 @@ def run_sweep(
     os.makedirs(os.path.join(results_dir, "runs"), exist_ok=True)
     spec_path = os.path.join(results_dir, "spec.yaml")
     _check_same_spec(spec, spec_path)
-    _atomic_write_text(spec_path, yaml.safe_dump(spec.to_dict(), sort_keys=False))
+    atomic_write_text(spec_path, yaml.safe_dump(spec.to_dict(), sort_keys=False))
 
     for stale in Path(results_dir, "runs").glob(".*.tmp"):
         stale.unlink()  # a write a kill interrupted: the run it belonged to is redone
