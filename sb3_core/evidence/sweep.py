@@ -35,6 +35,8 @@ import numpy as np
 import yaml
 
 from sb3_core.common.files import atomic_write_text
+from sb3_core.envs.registration import fast_lane_id, metaworld_id
+from sb3_core.envs.seeding import METAWORLD_TASKS
 
 SCHEMA_VERSION = 1
 #: First held-out evaluation seed: far from the training seeds (0, 1, ...) and the gate's draws.
@@ -67,31 +69,18 @@ class Suite:
 
 
 def _metaworld(*tasks: str) -> tuple[str, ...]:
-    return tuple(f"sb3_core/MetaWorld-{task}-Shift-v0" for task in tasks)
+    return tuple(metaworld_id(task, "Shift") for task in tasks)
 
 
-METAWORLD_10 = (
-    "reach-v3",
-    "push-v3",
-    "button-press-v3",
-    "button-press-topdown-v3",
-    "faucet-open-v3",
-    "hammer-v3",
-    "pick-place-v3",
-    "soccer-v3",
-    "peg-insert-side-v3",
-    "push-wall-v3",
-)
+PENDULUM = fast_lane_id("PendulumNoVel", "Shift")
 
 #: From cheap to paper scale (DESIGN.md, "Evidence").
 SUITES: dict[str, Suite] = {
     # CI: seconds per run, two presets
-    "smoke": Suite(
-        tasks=("sb3_core/PendulumNoVel-Shift-v0",), presets=("nominal", "moderate"), eval_seeds=4, budget=2048, seeds=2
-    ),
+    "smoke": Suite(tasks=(PENDULUM,), presets=("nominal", "moderate"), eval_seeds=4, budget=2048, seeds=2),
     # classic-control partial observation with shift: most of the evidence that fits one machine
-    "fast": Suite(tasks=("sb3_core/PendulumNoVel-Shift-v0",), budget=50_000, seeds=10),
-    "fast-cartpole": Suite(tasks=("sb3_core/CartPoleNoVel-Shift-v0",), budget=50_000, seeds=10),
+    "fast": Suite(tasks=(PENDULUM,), budget=50_000, seeds=10),
+    "fast-cartpole": Suite(tasks=(fast_lane_id("CartPoleNoVel", "Shift"),), budget=50_000, seeds=10),
     # one machine, about two hours
     "metaworld-subset": Suite(
         tasks=_metaworld("reach-v3", "button-press-v3", "faucet-open-v3"),
@@ -102,7 +91,7 @@ SUITES: dict[str, Suite] = {
     ),
     # the paper's ten tasks: a cluster (Ray) lane
     "metaworld-10": Suite(
-        tasks=_metaworld(*METAWORLD_10), presets=("nominal", "moderate", "severe"), eval_seeds=20, budget=2_000_000
+        tasks=_metaworld(*METAWORLD_TASKS), presets=("nominal", "moderate", "severe"), eval_seeds=20, budget=2_000_000
     ),
 }
 
@@ -429,14 +418,11 @@ def _constructor_kwargs(entry: Mapping[str, Any]) -> tuple[str, dict[str, Any]]:
     evaluated as RL-Zoo evaluates them)."""
     from rl_zoo3.utils import linear_schedule
 
-    from zoo_plugin.validation import eval_kwargs_string
+    from zoo_plugin.validation import _KWARGS_STRING_KEYS, ZOO_KEYS, eval_kwargs_string
 
-    kwargs = {
-        k: v
-        for k, v in entry.items()
-        if k not in {"n_timesteps", "n_envs", "normalize", "normalize_kwargs", "env_kwargs", "monitor_kwargs", "policy"}
-    }
-    for key in ("policy_kwargs", "gate_kwargs", "gate_env_kwargs"):
+    # Wrappers, frame_stack and callbacks were rejected by load_entry: the zoo keys left are read by the caller
+    kwargs = {k: v for k, v in entry.items() if k not in ZOO_KEYS and k != "policy"}
+    for key in _KWARGS_STRING_KEYS:
         if key in kwargs:
             kwargs[key] = eval_kwargs_string(kwargs[key], _zoo_namespace())
     for key, value in list(kwargs.items()):
@@ -484,17 +470,9 @@ def _json_safe(value: Any) -> Any:
     return repr(value)
 
 
-def execute_run(run: RunSpec, checkpoint_dir: str | None = None) -> dict[str, Any]:
-    """Train and evaluate one run; never raises for a failure of the run itself (the record says failed).
-
-    :param run: the run
-    :param checkpoint_dir: the run's checkpoint folder. CORE, PPO-CVaR and TRPO-U save a run checkpoint there
-        every ``run.checkpoint_every`` iterations (with the gate log and the learning curve so far) and continue
-        from the newest good one when it holds one: a killed sweep resumes them mid-run. SB3's PPO and
-        sb3-contrib's RecurrentPPO start over. None: no checkpoints (a temporary folder holds the gate log)
-    :return: the result record (schema 1) with the gate log's lines under ``"_gate_log_lines"``
-    """
-    record: dict[str, Any] = {
+def _new_record(run: RunSpec) -> dict[str, Any]:
+    """A run's result record (schema 1) before anything ran: status "failed" until the run succeeds."""
+    return {
         "schema": SCHEMA_VERSION,
         "run_id": run.run_id,
         "status": "failed",
@@ -519,6 +497,19 @@ def execute_run(run: RunSpec, checkpoint_dir: str | None = None) -> dict[str, An
         "error": None,
         "host": platform.node(),
     }
+
+
+def execute_run(run: RunSpec, checkpoint_dir: str | None = None) -> dict[str, Any]:
+    """Train and evaluate one run; never raises for a failure of the run itself (the record says failed).
+
+    :param run: the run
+    :param checkpoint_dir: the run's checkpoint folder. CORE, PPO-CVaR and TRPO-U save a run checkpoint there
+        every ``run.checkpoint_every`` iterations (with the gate log and the learning curve so far) and continue
+        from the newest good one when it holds one: a killed sweep resumes them mid-run. SB3's PPO and
+        sb3-contrib's RecurrentPPO start over. None: no checkpoints (a temporary folder holds the gate log)
+    :return: the result record (schema 1) with the gate log's lines under ``"_gate_log_lines"``
+    """
+    record = _new_record(run)
     with tempfile.TemporaryDirectory(prefix="sb3_core_run_") as tmp:
         log_path = os.path.join(checkpoint_dir or tmp, "gate.jsonl")
         try:
@@ -545,8 +536,8 @@ def _train_and_evaluate(run: RunSpec, record: dict[str, Any], gate_log_path: str
 
     import sb3_core.envs  # noqa: F401
     from sb3_core import GateLogCallback, matched_evaluate
-    from sb3_core.common.base import RiskAwareOnPolicyAlgorithm
-    from sb3_core.common.checkpoints import RunCheckpointCallback, latest_good_checkpoint, resume
+    from sb3_core.common.base import CheckpointError, RiskAwareOnPolicyAlgorithm
+    from sb3_core.common.checkpoints import RunCheckpointCallback, list_checkpoints, resume
     from sb3_core.core import CORE
     from zoo_plugin.validation import eval_kwargs_string
 
@@ -575,12 +566,16 @@ def _train_and_evaluate(run: RunSpec, record: dict[str, Any], gate_log_path: str
     resumable = checkpoint_dir is not None and issubclass(method.algo_class, RiskAwareOnPolicyAlgorithm)
     curve: dict[str, list[Any]] = {"timesteps": [], "mean_return": [], "success_rate": []}
     curve_path = os.path.join(checkpoint_dir, "curve.json") if resumable and checkpoint_dir else None
-    resumed = False
-    model: Any
-    if resumable and checkpoint_dir and latest_good_checkpoint(checkpoint_dir) is not None:
-        # A killed sweep: continue this run from its newest good checkpoint (falls back past damaged ones)
-        model = resume(method.algo_class, checkpoint_dir, env)
-        resumed = True
+    model: Any = None
+    if resumable and checkpoint_dir and list_checkpoints(checkpoint_dir):
+        # A killed sweep: continue this run from its newest good checkpoint (resume falls back past damaged
+        # ones, with a warning each, and raises when none loads: then the run starts over)
+        try:
+            model = resume(method.algo_class, checkpoint_dir, env)
+        except CheckpointError:
+            model = None
+    resumed = model is not None
+    if resumed:
         record["resumed_from"] = int(model.num_timesteps)
         if curve_path and os.path.isfile(curve_path):
             with open(curve_path, encoding="utf-8") as fh:
@@ -862,18 +857,7 @@ def _run_local(
 
 
 def _died_record(run: RunSpec, message: str) -> dict[str, Any]:
-    return {
-        "schema": SCHEMA_VERSION,
-        "run_id": run.run_id,
-        "status": "failed",
-        "suite": run.suite,
-        "task": run.task,
-        "task_name": task_name(run.task),
-        "method": run.method,
-        "seed": run.seed,
-        "budget": run.budget,
-        "error": {"type": "WorkerDied", "message": message, "traceback": ""},
-    }
+    return {**_new_record(run), "error": {"type": "WorkerDied", "message": message, "traceback": ""}}
 
 
 def _run_ray(
