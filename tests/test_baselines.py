@@ -277,7 +277,7 @@ class TrainSpy:
         logged = self.model.logger.name_to_value
         self.records.append(
             dict(
-                kl=self.model._rollout_kl(reference),
+                kl=self.model._rollout_kl(reference)[0],
                 logged_kl=logged["train/kl_divergence_loss"],
                 success=logged["train/is_line_search_success"],
                 moved=float(

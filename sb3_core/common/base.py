@@ -796,9 +796,15 @@ class RiskAwareOnPolicyAlgorithm(OnPolicyAlgorithm):
                 buffer.copy_(state["buffers"][name])
         self.policy.critic_optimizer.load_state_dict(clone_optimizer_state(state["optimizer"]))
 
-    def _rollout_kl(self, reference: list[th.Tensor]) -> float:
-        """Mean KL(pi_theta || pi_ref) over the whole rollout, pi_ref's distribution parameters given."""
-        kls = []
+    def _rollout_kl(self, reference: list[th.Tensor]) -> tuple[float, float]:
+        """One pass of the current actor over the whole rollout.
+
+        :param reference: pi_ref's distribution parameters per chunk batch (:meth:`_distribution_params`)
+        :return: the mean KL(pi_theta || pi_ref), and the predicted gain per step over the rollout's behaviour
+            policy (Eq. 4's Delta^sur, per step): mean of (pi_theta(a|h) / pi_behaviour(a|h) - 1) * A with the raw
+            (unstandardised) risk-adjusted advantages; times an episode's length it is in return units
+        """
+        kls, gains = [], []
         with th.no_grad():
             for batch, ref in zip(
                 self.rollout_buffer.get_chunks(self.chunk_len, None, shuffle=False), reference, strict=True
@@ -807,21 +813,9 @@ class RiskAwareOnPolicyAlgorithm(OnPolicyAlgorithm):
                     batch.observations, batch.rnn_states.pi, batch.episode_starts
                 )
                 kls.append(self._kl_to(dist, ref))
-        return float(th.cat(kls).mean().item())
-
-    def _surrogate_gain(self) -> float:
-        """Predicted gain per step of the current actor over the rollout's behaviour policy (Eq. 4's
-        Delta^sur, per step): mean over the rollout of (pi_theta(a|h) / pi_behaviour(a|h) - 1) * A, with the raw
-        (unstandardised) risk-adjusted advantages. Times an episode's length it is in return units."""
-        gains = []
-        with th.no_grad():
-            for batch in self.rollout_buffer.get_chunks(self.chunk_len, None, shuffle=False):
-                dist = self.policy.actor_distribution_chunks(
-                    batch.observations, batch.rnn_states.pi, batch.episode_starts
-                )
                 ratio = th.exp(dist.log_prob(self._policy_actions(batch)) - batch.old_log_prob)
                 gains.append((ratio - 1.0) * batch.advantages)
-        return float(th.cat(gains).mean().item())
+        return float(th.cat(kls).mean().item()), float(th.cat(gains).mean().item())
 
     def _distribution_params(self) -> list[th.Tensor]:
         """The current actor's distribution parameters on the whole rollout (for exact KL later)."""

@@ -274,9 +274,9 @@ class CORE(RiskAwareOnPolicyAlgorithm):
             reference = self._distribution_params()
             beta = self.uncertainty_coef if self.robust else 0.0
             logs.update(self._clipped_surrogate_update(clip_range, beta, early_stop_kl=epsilon))
-            kl, backtracks = self._enforce_trust_region(theta_k, reference, epsilon)
+            kl, backtracks, gain = self._enforce_trust_region(theta_k, reference, epsilon)
             logs.update({"train/kl_to_incumbent": kl, "train/trust_region_backtracks": float(backtracks)})
-            logs["gate/surrogate_gain_per_step"] = self._surrogate_gain()
+            logs["gate/surrogate_gain_per_step"] = gain
             logs["gate/u_rollout"] = u_rollout
             return logs
 
@@ -303,24 +303,27 @@ class CORE(RiskAwareOnPolicyAlgorithm):
 
     def _enforce_trust_region(
         self, theta_k: dict[str, Any], reference: list[th.Tensor], epsilon: float
-    ) -> tuple[float, int]:
+    ) -> tuple[float, int, float]:
         """Backtrack theta = theta_k + s (theta* - theta_k), s = 1, 1/2, 1/4, ..., until the measured mean
-        KL(pi_theta || pi_theta_k) on the whole batch is <= epsilon; s = 0 (theta_k itself) as the last resort."""
+        KL(pi_theta || pi_theta_k) on the whole batch is <= epsilon; s = 0 (theta_k itself) as the last resort.
+
+        :return: the KL, the number of backtracks and the surrogate gain per step of the accepted actor
+        """
         params = self.policy.actor_parameters()
         candidate = [p.detach().clone() for p in params]
-        kl = self._rollout_kl(reference)
+        kl, gain = self._rollout_kl(reference)
         step = 1.0
         backtracks = 0
         while kl > epsilon and backtracks < self.max_backtracks:
             backtracks += 1
             step *= 0.5
             self._interpolate(theta_k["params"], candidate, step)
-            kl = self._rollout_kl(reference)
+            kl, gain = self._rollout_kl(reference)
         if kl > epsilon:
             self._interpolate(theta_k["params"], candidate, 0.0)
-            kl = self._rollout_kl(reference)
+            kl, gain = self._rollout_kl(reference)
             backtracks += 1
-        return kl, backtracks
+        return kl, backtracks, gain
 
     def _interpolate(self, start: list[th.Tensor], end: list[th.Tensor], step: float) -> None:
         with th.no_grad():
