@@ -23,7 +23,6 @@ from toy_envs import TwoArmedBandit, safe_arm_probability
 from sb3_core import CORE, TRPOU, PPOCVaR
 from sb3_core.common.base import RiskAwareOnPolicyAlgorithm
 from sb3_core.trpo_u import trpo_u as trpo_u_module
-from sb3_core.trpo_u.trpo_u import every_kth_chunk
 
 PENDULUM = "Pendulum-v1"
 CARTPOLE = "CartPole-v1"
@@ -213,7 +212,8 @@ COMMON_INVALID = [
     (dict(cvar_alpha=1.5), "cvar_alpha"),
     (dict(cvar_lambda=-1.0), "cvar_lambda"),
     (dict(n_steps=60), "chunk_len"),
-    (dict(batch_size=4), "batch_size"),
+    (dict(batch_size=0), "batch_size"),
+    (dict(cvar_estimator="quantile"), "cvar_estimator"),
     (dict(gamma=0.0), "gamma"),
     (dict(bootstrap="jackknife"), "bootstrap"),
     (dict(uncertainty_clip=0.0), "uncertainty_clip"),
@@ -323,19 +323,24 @@ def test_trpou_failed_line_search_leaves_actor_bit_identical(monkeypatch: pytest
     assert any(not th.equal(a, b) for a, b in zip(critic_before, model.policy.critic_parameters(), strict=True))
 
 
-def test_trpou_sub_sampling_keeps_whole_chunks() -> None:
+def test_trpou_sub_sampling_keeps_whole_sequences() -> None:
     model = TRPOU("MlpLstmPolicy", CARTPOLE, **fast_kwargs(TRPOU, sub_sampling_factor=3))
     model.learn(64)
-    full = next(iter(model.rollout_buffer.get_chunks(model.chunk_len, None, shuffle=False)))
-    sub = every_kth_chunk(full, 3)
-    n_chunks = full.episode_starts.shape[0]
-    assert sub.episode_starts.shape == (len(range(0, n_chunks, 3)), model.chunk_len)
-    for i, chunk in enumerate(range(0, n_chunks, 3)):
-        rows = slice(chunk * model.chunk_len, (chunk + 1) * model.chunk_len)
-        sub_rows = slice(i * model.chunk_len, (i + 1) * model.chunk_len)
+    buffer = model.rollout_buffer
+    full = next(iter(buffer.get_sequences(None, shuffle=False)))
+    sub = next(iter(buffer.get_sequences(None, shuffle=False, subsample=3)))
+    lengths = buffer.layout.lengths
+    offsets = np.concatenate([[0], np.cumsum(lengths)])
+    kept = range(0, len(lengths), 3)
+    assert sub.sequence_mask.shape[0] == len(kept)
+    sub_offset = 0
+    for i, seq in enumerate(kept):
+        rows = slice(offsets[seq], offsets[seq + 1])
+        sub_rows = slice(sub_offset, sub_offset + lengths[seq])
+        sub_offset += lengths[seq]
         assert th.equal(sub.observations[sub_rows], full.observations[rows])
         assert th.equal(sub.advantages[sub_rows], full.advantages[rows])
-        assert all(th.equal(s[:, i], f[:, chunk]) for s, f in zip(sub.rnn_states.pi, full.rnn_states.pi, strict=True))
+        assert all(th.equal(s[:, i], f[:, seq]) for s, f in zip(sub.rnn_states.pi, full.rnn_states.pi, strict=True))
 
 
 def test_trpou_does_not_touch_the_actor_optimizer() -> None:

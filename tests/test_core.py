@@ -21,7 +21,7 @@ PENDULUM = "Pendulum-v1"
 FAST = dict(n_steps=64, batch_size=64, n_epochs=2, seed=0, policy_kwargs=dict(rnn_hidden_size=16))
 # Short gate episodes keep each decision cheap in tests
 # (fresh seeds at every decision, so that each one costs the same: 2 x 2 seeds x 20 steps)
-FAST_GATE = dict(gate_horizon=20, gate_kwargs=dict(n_seeds=2), gate_seed_refresh="always")
+FAST_GATE = dict(gate_mode="separate", gate_horizon=20, gate_kwargs=dict(n_seeds=2), gate_seed_refresh="always")
 
 
 class Recorder(GateCallback):
@@ -132,6 +132,7 @@ def test_rollback_leaves_actor_and_optimizer_bit_identical() -> None:
         "MlpLstmPolicy",
         PENDULUM,
         **FAST,
+        gate_mode="separate",
         gate_horizon=20,
         gate_kwargs=dict(n_seeds=2, threshold_rule="anchored", anchor=-1e9),
     )
@@ -157,6 +158,7 @@ def test_promote_commits_exactly_the_candidate(monkeypatch: pytest.MonkeyPatch) 
         "MlpLstmPolicy",
         PENDULUM,
         **FAST,
+        gate_mode="separate",
         gate_horizon=20,
         gate_kwargs=dict(n_seeds=2, threshold_rule="anchored", anchor=-1e9),
     )
@@ -254,6 +256,7 @@ def test_gate_hook_can_stop_training() -> None:
         "MlpLstmPolicy",
         PENDULUM,
         **FAST,
+        gate_mode="separate",
         gate_horizon=20,
         gate_kwargs=dict(n_seeds=2, threshold_rule="anchored", anchor=1e9),
     )
@@ -303,6 +306,7 @@ def test_cached_incumbent_halves_gate_steps_after_a_rollback() -> None:
         "MlpLstmPolicy",
         PENDULUM,
         **FAST,
+        gate_mode="separate",
         gate_horizon=20,
         gate_seed_refresh="promote",
         gate_kwargs=dict(n_seeds=2, threshold_rule="anchored", anchor=1e9),
@@ -341,6 +345,7 @@ def test_pivot_rule_is_bounded_and_relaxes_after_promotions() -> None:
         "MlpLstmPolicy",
         PENDULUM,
         **FAST,
+        gate_mode="separate",
         gate_horizon=20,
         pivot_factor=0.5,
         pivot_min_scale=0.25,

@@ -87,7 +87,7 @@ def test_an_env_that_raises_reaches_the_user_and_the_policy_is_unchanged(cls) ->
 def test_a_gate_env_that_raises_leaves_the_incumbent_in_place() -> None:
     # Each matched-seed env runs the incumbent's 20 steps, then the candidate's: step 30 fails with the candidate
     # loaded for evaluation
-    model = small(CORE, DummyVecEnv([flaky()]), gate_env=flaky("raise", at=30))
+    model = small(CORE, DummyVecEnv([flaky()]), gate_env=flaky("raise", at=30), gate_mode="separate")
     before = actor(model)
     with pytest.raises(SensorFailure, match="sensor failed at step 30"):
         model.learn(64 * 3)

@@ -42,10 +42,10 @@ def make_env(wrapper: str = "none"):
     return VecNormalize(env, gamma=0.9) if wrapper == "vecnormalize" else env
 
 
-def make_model(cls, env):
+def make_model(cls, env, **core_kwargs):
     kwargs = dict(n_steps=64, batch_size=64, seed=0, policy_kwargs=dict(rnn_hidden_size=16, net_arch=[16]))
     if cls is CORE:
-        kwargs.update(n_epochs=2, gate_horizon=20, gate_kwargs=dict(n_seeds=2), gate_env=LANE)
+        kwargs.update(n_epochs=2, gate_horizon=20, gate_kwargs=dict(n_seeds=2), gate_env=LANE, **core_kwargs)
     elif cls is PPOCVaR:
         kwargs.update(n_epochs=2)
     return cls("MlpLstmPolicy", env, **kwargs)
@@ -121,7 +121,7 @@ def test_resume_after_sigkill_equals_the_uninterrupted_run(tmp_path) -> None:
     assert_bit_identical(th.load(tmp_path / "full.pt"), th.load(tmp_path / "run.pt"))
     full_log, run_log = read_gate_log(tmp_path / "full.jsonl"), read_gate_log(tmp_path / "run.jsonl")
     assert [r["decision"] for r in run_log] == [r["decision"] for r in full_log]
-    assert [r["iteration"] for r in run_log] == list(range(1, len(full_log) + 1))
+    assert run_log and [r["iteration"] for r in run_log] == sorted({r["iteration"] for r in full_log})
     assert run_log == full_log  # every score, threshold, seed and counter of every decision
 
 
@@ -280,7 +280,8 @@ def test_read_gate_log_skips_a_torn_last_line_and_says_so(tmp_path) -> None:
 def test_gate_log_callback_repairs_the_log_it_appends_to(tmp_path) -> None:
     path = tmp_path / "gate.jsonl"
     rows = _write_log(path, 3, torn=True)
-    model = make_model(CORE, make_env())
+    # The separate gate decides after every update: one record per iteration
+    model = make_model(CORE, make_env(), gate_mode="separate")
     with pytest.warns(UserWarning, match="removed a torn last line"):
         model.learn(CORE_ITERATION, callback=GateLogCallback(path, append=True))
     with warnings.catch_warnings():

@@ -104,7 +104,8 @@ def test_sweep_writes_one_complete_result_per_run_and_resumes(tmp_path):
     core = json.loads((out / "runs" / "PendulumNoVel__core__seed0.json").read_text())
     assert core["status"] == "ok" and core["algo"] == "CORE" and core["task"] == TASK
     steps = core["env_steps"]
-    assert steps["total"] == steps["train"] + steps["gate"] and steps["gate"] > 0 and steps["train"] == 1024
+    # The paired gate judges on the training rollouts: no env step of its own
+    assert steps["total"] == steps["train"] + steps["gate"] and steps["gate"] == 0 and steps["train"] == 1024
     assert core["eval"]["seeds"] == [sweep.EVAL_SEED_BASE, sweep.EVAL_SEED_BASE + 1]
     returns = core["eval"]["presets"]["nominal"]["returns"]
     assert core["mean_return"] == pytest.approx(sum(returns) / 2)
@@ -133,7 +134,9 @@ def test_resuming_into_another_sweeps_folder_is_refused(tmp_path):
 
 
 def test_failed_run_is_recorded_with_its_traceback_and_the_sweep_goes_on(tmp_path):
-    spec = tiny_spec(methods=["core", "ppo"], overrides={"core": {"gate_env": "sb3_core/NoSuchEnv-v0"}})
+    spec = tiny_spec(
+        methods=["core", "ppo"], overrides={"core": {"gate_mode": "separate", "gate_env": "sb3_core/NoSuchEnv-v0"}}
+    )
     report = sweep.run_sweep(spec, tmp_path, workers=2, stream=open(os.devnull, "w"))
     assert report.failed == ["PendulumNoVel__core__seed0"] and report.ok == ["PendulumNoVel__ppo__seed0"]
     failed = json.loads((tmp_path / "runs" / "PendulumNoVel__core__seed0.json").read_text())

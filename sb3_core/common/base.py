@@ -18,6 +18,7 @@ import zipfile
 import zlib
 from collections.abc import Callable, Iterable
 from copy import deepcopy
+from dataclasses import dataclass
 from typing import Any, ClassVar, TypeVar
 
 import numpy as np
@@ -38,6 +39,27 @@ from sb3_core.common.policies import MultiInputRecurrentEnsemblePolicy, Recurren
 from sb3_core.common.segments import segment_returns
 
 SelfRiskAware = TypeVar("SelfRiskAware", bound="RiskAwareOnPolicyAlgorithm")
+T = TypeVar("T")
+
+
+@dataclass(frozen=True)
+class ActorState:
+    """A deep copy of the gated state theta: the actor's parameters and its optimiser's state."""
+
+    params: list[th.Tensor]
+    optimizer: dict[str, Any]
+
+
+@dataclass(frozen=True)
+class CriticFit:
+    """Eqs. 1-2 on one rollout: what the next steps need, and what goes to the logger."""
+
+    u_rollout: float  # U^wm: the mean clamped ensemble variance over the rollout
+    logs: dict[str, float]
+
+    def record(self, logger: Any) -> None:
+        for key, value in self.logs.items():
+            logger.record(key, value)
 
 
 class NonFiniteError(FloatingPointError):
@@ -140,16 +162,22 @@ class RiskAwareOnPolicyAlgorithm(OnPolicyAlgorithm):
     :param env: the environment to learn from (if registered in Gym, can be str)
     :param learning_rate: learning rate of actor and critic, a float or a schedule of the remaining progress
     :param n_steps: steps per environment per rollout (a multiple of ``chunk_len``)
-    :param batch_size: minibatch size in steps (a multiple of ``chunk_len``)
+    :param batch_size: minibatch size in steps; a minibatch holds whole sequences, so its size is within one
+        sequence (at most ``chunk_len`` steps) of ``batch_size``
     :param n_epochs: epochs over the rollout for the critic (and the actor, for PPO-style updates)
     :param gamma: discount factor
     :param gae_lambda: GAE lambda
     :param ent_coef: entropy coefficient
     :param vf_coef: value-loss coefficient
     :param max_grad_norm: gradient clipping norm
+    :param use_sde: generalized state-dependent exploration (gSDE) instead of action noise (Box actions)
+    :param sde_sample_freq: draw a new gSDE noise matrix every n steps (-1: only at the start of each rollout)
     :param chunk_len: truncated-BPTT length (the paper's 8-step history)
     :param cvar_alpha: tail level alpha of CVaR_alpha (Eq. 1), in (0, 1]
     :param cvar_lambda: weight lambda >= 0 of the CVaR term (Eq. 1)
+    :param cvar_estimator: the CVaR policy gradient: ``"tail_advantage"`` (the lower tail's own per-step
+        advantages, weighted 1 + lambda / alpha) or ``"tamar"`` (Tamar et al.'s constant (R_i - VaR) / alpha on
+        every step of a tail trajectory); see :mod:`sb3_core.common.risk`
     :param uncertainty_coef: beta >= 0, the weight of the ensemble uncertainty penalty (Eq. 3)
     :param robust: False switches off both CVaR and the uncertainty penalty (the no-robust ablation)
     :param ensemble_coef: weight of the ensemble regression loss in the critic loss
@@ -197,9 +225,12 @@ class RiskAwareOnPolicyAlgorithm(OnPolicyAlgorithm):
         ent_coef: float = 0.0,
         vf_coef: float = 0.5,
         max_grad_norm: float = 0.5,
+        use_sde: bool = False,
+        sde_sample_freq: int = -1,
         chunk_len: int = 8,
         cvar_alpha: float = 0.4,
         cvar_lambda: float = 0.95,
+        cvar_estimator: str = "tail_advantage",
         uncertainty_coef: float = 0.05,
         robust: bool = True,
         ensemble_coef: float = 1.0,
@@ -227,12 +258,15 @@ class RiskAwareOnPolicyAlgorithm(OnPolicyAlgorithm):
         _require_int("n_epochs", n_epochs, 1)
         _require_int("stats_window_size", stats_window_size, 1)
         _require(n_steps % chunk_len == 0, f"n_steps ({n_steps}) must be a multiple of chunk_len ({chunk_len})")
-        _require(batch_size >= chunk_len, f"batch_size ({batch_size}) must be >= chunk_len ({chunk_len})")
         _require(n_epochs >= 1, f"n_epochs must be >= 1, got {n_epochs}")
         _require(0.0 < gamma <= 1.0, f"gamma must be in (0, 1], got {gamma}")
         _require(0.0 <= gae_lambda <= 1.0, f"gae_lambda must be in [0, 1], got {gae_lambda}")
         risk.validate_alpha(cvar_alpha, name="cvar_alpha")
         risk.validate_nonneg("cvar_lambda", cvar_lambda)
+        _require(
+            cvar_estimator in risk.CVAR_ESTIMATORS,
+            f"cvar_estimator must be one of {risk.CVAR_ESTIMATORS}, got {cvar_estimator!r}",
+        )
         risk.validate_nonneg("uncertainty_coef", uncertainty_coef)
         risk.validate_nonneg("ent_coef", ent_coef)
         risk.validate_nonneg("vf_coef", vf_coef)
@@ -269,8 +303,8 @@ class RiskAwareOnPolicyAlgorithm(OnPolicyAlgorithm):
                 ent_coef=ent_coef,
                 vf_coef=vf_coef,
                 max_grad_norm=max_grad_norm,
-                use_sde=False,
-                sde_sample_freq=-1,
+                use_sde=use_sde,
+                sde_sample_freq=sde_sample_freq,
                 stats_window_size=stats_window_size,
                 tensorboard_log=tensorboard_log,
                 policy_kwargs=policy_kwargs,
@@ -288,6 +322,7 @@ class RiskAwareOnPolicyAlgorithm(OnPolicyAlgorithm):
         self.chunk_len = chunk_len
         self.cvar_alpha = cvar_alpha
         self.cvar_lambda = cvar_lambda
+        self.cvar_estimator = cvar_estimator
         self.uncertainty_coef = uncertainty_coef
         self.robust = robust
         self.ensemble_coef = ensemble_coef
@@ -317,7 +352,7 @@ class RiskAwareOnPolicyAlgorithm(OnPolicyAlgorithm):
         self._setup_lr_schedule()
         self.set_random_seed(self.seed)
         self.policy = self.policy_class(  # type: ignore[assignment]
-            self.observation_space, self.action_space, self.lr_schedule, **self.policy_kwargs
+            self.observation_space, self.action_space, self.lr_schedule, use_sde=self.use_sde, **self.policy_kwargs
         )
         self.policy = self.policy.to(self.device)
         if not isinstance(self.policy, RecurrentEnsemblePolicy):
@@ -335,6 +370,7 @@ class RiskAwareOnPolicyAlgorithm(OnPolicyAlgorithm):
             state_shape=state_shape,
             n_state_tensors=n_state_tensors,
             n_heads=self.policy.n_ensemble,
+            chunk_len=self.chunk_len,
             device=self.device,
             gamma=self.gamma,
             gae_lambda=self.gae_lambda,
@@ -437,13 +473,18 @@ class RiskAwareOnPolicyAlgorithm(OnPolicyAlgorithm):
         rollout_buffer.reset()
         self._rollout_nonfinite = None
         callback.on_rollout_start()
+        self._on_rollout_start(env)
         rnn_states = self._last_rnn_states
         dones = self._last_episode_starts
+        if self.use_sde:
+            self.policy.reset_noise(env.num_envs)
         while n_steps < n_rollout_steps:
+            if self.use_sde and self.sde_sample_freq > 0 and n_steps % self.sde_sample_freq == 0:
+                self.policy.reset_noise(env.num_envs)
             with th.no_grad():
                 obs_tensor = obs_as_tensor(self._last_obs, self.device)  # type: ignore[arg-type]
                 episode_starts = th.as_tensor(self._last_episode_starts, dtype=th.float32, device=self.device)
-                actions, values, log_probs, new_states = self.policy(obs_tensor, rnn_states, episode_starts)
+                actions, values, log_probs, new_states = self._act(obs_tensor, rnn_states, episode_starts)
             actions_np = actions.cpu().numpy()
             clipped = actions_np
             if isinstance(self.action_space, spaces.Box):
@@ -453,6 +494,7 @@ class RiskAwareOnPolicyAlgorithm(OnPolicyAlgorithm):
             if self._check_env_output(new_obs, rewards, infos, n_steps):
                 # skip_update: a NaN hidden state would outlive the episode (resets multiply by 0)
                 new_states = type(new_states)(*(tuple(s.nan_to_num(0.0, 0.0, 0.0) for s in p) for p in new_states))
+            new_obs = self._on_env_step(env, rollout_buffer.pos, new_obs, rewards, dones, new_states)
             callback.update_locals(locals())
             if not callback.on_step():
                 return False
@@ -485,6 +527,34 @@ class RiskAwareOnPolicyAlgorithm(OnPolicyAlgorithm):
         callback.update_locals(locals())
         callback.on_rollout_end()
         return True
+
+    def _on_rollout_start(self, env: VecEnv) -> None:
+        """Hook before the first step of a rollout (CORE's paired gate resets the envs here)."""
+
+    def _act(
+        self, obs: th.Tensor | dict[str, th.Tensor], rnn_states: RNNStates, episode_starts: th.Tensor
+    ) -> tuple[th.Tensor, th.Tensor, th.Tensor, RNNStates]:
+        """The rollout's forward pass: actions, values, behaviour log-probabilities and the new states."""
+        return self.policy(obs, rnn_states, episode_starts)
+
+    def _on_env_step(
+        self, env: VecEnv, pos: int, new_obs: Any, rewards: np.ndarray, dones: np.ndarray, new_states: RNNStates
+    ) -> Any:
+        """Hook after each env step, before any reward bootstrapping; returns the observation to continue from
+        (it may reset envs: then it sets their ``dones`` and bootstraps their ``rewards`` in place)."""
+        return new_obs
+
+    def _bootstrap_cut_episodes(
+        self, new_obs: Any, rewards: np.ndarray, cut: np.ndarray, new_states: RNNStates
+    ) -> None:
+        """Episodes cut by a reset at this step (not ended by the env): add gamma * V(s_{t+1}) to their reward."""
+        if not cut.any():
+            return
+        with th.no_grad():
+            starts = th.zeros(len(cut), device=self.device)
+            latent, _ = self.policy.critic_step(obs_as_tensor(new_obs, self.device), new_states.vf, starts)  # type: ignore[arg-type]
+            values = self.policy.value_from_latent(latent).flatten().cpu().numpy()
+        rewards[cut] += self.gamma * values[cut]
 
     def _step_env(self, env: VecEnv, actions: np.ndarray) -> Any:
         """``env.step``; a ``SubprocVecEnv`` worker that died becomes one clear error naming it."""
@@ -583,15 +653,24 @@ class RiskAwareOnPolicyAlgorithm(OnPolicyAlgorithm):
             buf.rewards, buf.episode_starts, self._last_values_np, self._last_dones_np, self.gamma
         )
         lam = self.cvar_lambda if self.robust else 0.0
-        adjusted = risk.risk_weighted_advantages(
-            buf.advantages.reshape(-1), seg_ids.reshape(-1), seg_returns, self.cvar_alpha, lam
+        adjusted = risk.cvar_advantages(
+            self.cvar_estimator,
+            buf.advantages.reshape(-1),
+            seg_ids.reshape(-1),
+            seg_returns,
+            self.cvar_alpha,
+            lam,
         )
         buf.risk_advantages[:] = adjusted.reshape(buf.advantages.shape).astype(np.float32)
+        # How large the CVaR term is next to the GAE advantage (mean magnitudes over the rollout)
+        cvar_term = float(np.mean(np.abs(adjusted - buf.advantages.reshape(-1))))
+        gae_scale = float(np.mean(np.abs(buf.advantages)))
         return {
             "risk/segments": float(len(seg_returns)),
             "risk/var_alpha": risk.value_at_risk(seg_returns, self.cvar_alpha),
             "risk/cvar_alpha": risk.cvar(seg_returns, self.cvar_alpha),
             "risk/mean_return": float(np.mean(seg_returns)),
+            "risk/cvar_term_ratio": cvar_term / gae_scale if gae_scale > 0 else 0.0,
         }
 
     # ------------------------------------------------------------------ Eq. 2: ensemble critic
@@ -611,8 +690,8 @@ class RiskAwareOnPolicyAlgorithm(OnPolicyAlgorithm):
         policy.ensemble.update_target_statistics(th.as_tensor(buf.returns, device=self.device).flatten())
         value_losses, ensemble_losses = [], []
         for _ in range(self.n_epochs):
-            for batch in buf.get_chunks(self.chunk_len, self.batch_size):
-                latent = policy.critic_latent_chunks(batch.observations, batch.rnn_states.vf, batch.episode_starts)
+            for batch in buf.get_sequences(self.batch_size):
+                latent = policy.critic_latent_sequences(batch.observations, batch.rnn_states.vf, batch.sequence_mask)
                 values = policy.value_from_latent(latent).flatten()
                 value_loss = th.mean((batch.returns - values) ** 2)
                 q = policy.ensemble_q(latent, batch.actions)
@@ -622,7 +701,9 @@ class RiskAwareOnPolicyAlgorithm(OnPolicyAlgorithm):
                 self._check_finite(loss, "critic loss")
                 policy.critic_optimizer.zero_grad()
                 loss.backward()
-                th.nn.utils.clip_grad_norm_(policy.critic_parameters(), self.max_grad_norm)
+                # Clipped apart: the ensemble's gradients must not shrink the value function's step
+                th.nn.utils.clip_grad_norm_(policy.value_parameters(), self.max_grad_norm)
+                th.nn.utils.clip_grad_norm_(policy.ensemble.parameters(), self.max_grad_norm)
                 policy.critic_optimizer.step()
                 value_losses.append(value_loss.item())
                 ensemble_losses.append(ensemble_loss.item())
@@ -638,8 +719,10 @@ class RiskAwareOnPolicyAlgorithm(OnPolicyAlgorithm):
         buf = self.rollout_buffer
         flat = buf.uncertainty.reshape(-1)
         with th.no_grad():
-            for batch in buf.get_chunks(self.chunk_len, None, shuffle=False):
-                latent = self.policy.critic_latent_chunks(batch.observations, batch.rnn_states.vf, batch.episode_starts)
+            for batch in buf.get_sequences(None, shuffle=False):
+                latent = self.policy.critic_latent_sequences(
+                    batch.observations, batch.rnn_states.vf, batch.sequence_mask
+                )
                 u = ensemble_math.ensemble_variance(
                     self.policy.ensemble_q(latent, batch.actions), self.uncertainty_clip
                 )
@@ -651,21 +734,27 @@ class RiskAwareOnPolicyAlgorithm(OnPolicyAlgorithm):
         self, clip_range: float, beta: float, early_stop_kl: float | None
     ) -> dict[str, float]:
         """PPO epochs on the clipped surrogate of the risk-aware objective (Eq. 1) minus beta times the ensemble
-        uncertainty (Eq. 3). Stops early once the minibatch approx. KL exceeds 1.5 ``early_stop_kl``."""
+        uncertainty (Eq. 3). Stops early once the minibatch approx. KL to the proximal policy exceeds
+        1.5 ``early_stop_kl``."""
         policy = self.policy
         pg_losses, penalties, entropies, clip_fractions, approx_kls = [], [], [], [], []
         stop = False
         for _ in range(self.n_epochs):
-            for batch in self.rollout_buffer.get_chunks(self.chunk_len, self.batch_size):
-                dist = policy.actor_distribution_chunks(batch.observations, batch.rnn_states.pi, batch.episode_starts)
+            for batch in self.rollout_buffer.get_sequences(self.batch_size):
+                dist = policy.actor_distribution_sequences(batch.observations, batch.rnn_states.pi, batch.sequence_mask)
                 log_prob = dist.log_prob(self._policy_actions(batch))
                 advantages = self._normalised_advantages(batch)
-                log_ratio = log_prob - batch.old_log_prob
+                # Decoupled clipping: the ratio is taken to the proximal policy (the actor this update started
+                # from) and the behaviour policy's samples are importance-weighted into it, the weight truncated at
+                # 1. Where the two are one policy (every rollout step acted with the actor being updated) the
+                # weight is exactly 1 and this is PPO's clipped surrogate
+                log_ratio = log_prob - batch.proximal_log_prob
                 ratio = th.exp(log_ratio)
+                weight = th.exp(batch.proximal_log_prob - batch.old_log_prob).clamp(max=1.0)
                 surrogate = th.min(advantages * ratio, advantages * th.clamp(ratio, 1 - clip_range, 1 + clip_range))
-                policy_loss = -surrogate.mean()
+                policy_loss = -(weight * surrogate).mean()
                 # U(theta) = E_{a ~ pi_theta}[Var_m Q(h, a)], estimated with the likelihood ratio on rollout actions
-                uncertainty_penalty = (ratio * batch.uncertainty).mean()
+                uncertainty_penalty = (weight * ratio * batch.uncertainty).mean()
                 entropy = dist.entropy()
                 entropy_loss = -entropy.mean() if entropy is not None else log_prob.mean()
                 loss = policy_loss + beta * uncertainty_penalty + self.ent_coef * entropy_loss
@@ -714,45 +803,40 @@ class RiskAwareOnPolicyAlgorithm(OnPolicyAlgorithm):
         return advantages
 
     # ------------------------------------------------------------------ the update, guarded
-    def _critic_phase(self) -> tuple[dict[str, float], float]:
-        """Eq. 1's risk-aware advantages, Eq. 2's critic fit and the per-step uncertainty of the rollout.
-
-        :return: the logs and the mean uncertainty of the rollout (U^wm)
-        """
+    def _critic_phase(self) -> CriticFit:
+        """Eq. 1's risk-aware advantages, Eq. 2's critic fit and the per-step uncertainty of the rollout."""
         if self._rollout_nonfinite is not None:
             # nonfinite_env="skip_update": nothing learned from this rollout
             raise NonFiniteError(self._rollout_nonfinite)
         logs = self._compute_risk_advantages()
         logs.update(self._fit_critic())
-        return logs, self._score_uncertainty()
+        return CriticFit(u_rollout=self._score_uncertainty(), logs=logs)
 
-    def _guarded_update(self, update: Callable[[dict[str, Any]], dict[str, float]]) -> tuple[dict[str, float], bool]:
-        """Run one update; ``update`` gets the actor's state before it (theta_k) and returns its logs.
+    def _guarded_update(self, update: Callable[[ActorState], T]) -> T | None:
+        """Run one update; ``update`` gets the actor's state before it (theta_k).
 
         A NaN or infinity anywhere in it (``NonFiniteError``) restores actor and critic, parameters and optimiser
         states, to where they were: nothing non-finite is ever committed. The event is counted and logged.
 
-        :return: the logs and whether the update was rolled back as non-finite
+        :return: what ``update`` returned, or None when it was rolled back as non-finite
         """
         actor_before, critic_before = self.actor_state(), self.critic_state()
-        nonfinite = False
         try:
-            logs = update(actor_before)
+            result = update(actor_before)
         except NonFiniteError as error:
-            nonfinite = True
             self.nonfinite_events += 1
             self.load_actor_state(actor_before)
             self.load_critic_state(critic_before)
-            logs = {}
             if self.verbose >= 1:
                 print(f"{type(self).__name__}: {error}; the update is rolled back")
+            result = None
         except BaseException:
             # Any other error (or Ctrl-C) half-way through an update: leave the policy as it was, then raise
             self.load_actor_state(actor_before)
             self.load_critic_state(critic_before)
             raise
-        logs["train/nonfinite_events"] = float(self.nonfinite_events)
-        return logs, nonfinite
+        self.logger.record("train/nonfinite_events", float(self.nonfinite_events))
+        return result
 
     # ------------------------------------------------------------------ helpers for subclasses
     def _update_learning_rates(self, scale: float = 1.0) -> float:
@@ -767,18 +851,18 @@ class RiskAwareOnPolicyAlgorithm(OnPolicyAlgorithm):
         if not bool(th.isfinite(tensor).all()):
             raise NonFiniteError(f"non-finite {what}")
 
-    def actor_state(self) -> dict[str, Any]:
-        """A deep copy of the gated state: actor parameters and buffers, and the actor optimiser state."""
-        return {
-            "params": [p.detach().clone() for p in self.policy.actor_parameters()],
-            "optimizer": clone_optimizer_state(self.policy.optimizer.state_dict()),
-        }
+    def actor_state(self) -> ActorState:
+        """A deep copy of the gated state: actor parameters and the actor optimiser state."""
+        return ActorState(
+            params=[p.detach().clone() for p in self.policy.actor_parameters()],
+            optimizer=clone_optimizer_state(self.policy.optimizer.state_dict()),
+        )
 
-    def load_actor_state(self, state: dict[str, Any]) -> None:
+    def load_actor_state(self, state: ActorState) -> None:
         with th.no_grad():
-            for p, saved in zip(self.policy.actor_parameters(), state["params"], strict=True):
+            for p, saved in zip(self.policy.actor_parameters(), state.params, strict=True):
                 p.copy_(saved)
-        self.policy.optimizer.load_state_dict(clone_optimizer_state(state["optimizer"]))
+        self.policy.optimizer.load_state_dict(clone_optimizer_state(state.optimizer))
 
     def critic_state(self) -> dict[str, Any]:
         """A deep copy of the critic (value function and ensemble) and its optimiser state."""
@@ -800,32 +884,40 @@ class RiskAwareOnPolicyAlgorithm(OnPolicyAlgorithm):
         """One pass of the current actor over the whole rollout.
 
         :param reference: pi_ref's distribution parameters per chunk batch (:meth:`_distribution_params`)
-        :return: the mean KL(pi_theta || pi_ref), and the predicted gain per step over the rollout's behaviour
-            policy (Eq. 4's Delta^sur, per step): mean of (pi_theta(a|h) / pi_behaviour(a|h) - 1) * A with the raw
-            (unstandardised) risk-adjusted advantages; times an episode's length it is in return units
+        :return: the mean KL(pi_theta || pi_ref), and the predicted gain per step over the update's proximal
+            policy (Eq. 4's Delta^sur, per step): mean of (pi_theta(a|h) / pi_prox(a|h) - 1) * A with the raw
+            (unstandardised) risk-adjusted advantages, importance-weighted as in the update; times an episode's
+            length it is in return units
         """
         kls, gains = [], []
         with th.no_grad():
-            for batch, ref in zip(
-                self.rollout_buffer.get_chunks(self.chunk_len, None, shuffle=False), reference, strict=True
-            ):
-                dist = self.policy.actor_distribution_chunks(
-                    batch.observations, batch.rnn_states.pi, batch.episode_starts
+            for batch, ref in zip(self.rollout_buffer.get_sequences(None, shuffle=False), reference, strict=True):
+                dist = self.policy.actor_distribution_sequences(
+                    batch.observations, batch.rnn_states.pi, batch.sequence_mask
                 )
                 kls.append(self._kl_to(dist, ref))
-                ratio = th.exp(dist.log_prob(self._policy_actions(batch)) - batch.old_log_prob)
-                gains.append((ratio - 1.0) * batch.advantages)
+                ratio = th.exp(dist.log_prob(self._policy_actions(batch)) - batch.proximal_log_prob)
+                weight = th.exp(batch.proximal_log_prob - batch.old_log_prob).clamp(max=1.0)
+                gains.append(weight * (ratio - 1.0) * batch.advantages)
         return float(th.cat(kls).mean().item()), float(th.cat(gains).mean().item())
 
-    def _distribution_params(self) -> list[th.Tensor]:
-        """The current actor's distribution parameters on the whole rollout (for exact KL later)."""
+    def _distribution_params(self, store_proximal: bool = False) -> list[th.Tensor]:
+        """The current actor's distribution parameters on the whole rollout (for exact KL later).
+
+        :param store_proximal: also store the actor's log-probabilities of the rollout's actions in the buffer,
+            as the proximal policy of the update that follows (needed when other policies acted in the rollout)
+        """
         out = []
+        proximal = self.rollout_buffer.proximal_log_probs.reshape(-1)
         with th.no_grad():
-            for batch in self.rollout_buffer.get_chunks(self.chunk_len, None, shuffle=False):
-                dist = self.policy.actor_distribution_chunks(
-                    batch.observations, batch.rnn_states.pi, batch.episode_starts
+            for batch in self.rollout_buffer.get_sequences(None, shuffle=False):
+                dist = self.policy.actor_distribution_sequences(
+                    batch.observations, batch.rnn_states.pi, batch.sequence_mask
                 )
                 out.append(self._dist_tensor(dist))
+                if store_proximal:
+                    log_prob = dist.log_prob(self._policy_actions(batch))
+                    proximal[batch.flat_index.cpu().numpy()] = log_prob.cpu().numpy()
         return out
 
     @staticmethod

@@ -1,5 +1,6 @@
-"""Rollout buffers that hand out fixed-length chunks of time (truncated BPTT) with the recurrent states
-stored during the rollout, plus the per-step quantities the risk-aware update needs."""
+"""Rollout buffers that hand out sequences of at most ``chunk_len`` steps (truncated BPTT), cut at chunk
+boundaries and at episode starts, with the recurrent states stored at chunk boundaries during the rollout, plus
+the per-step quantities the risk-aware update needs."""
 
 from __future__ import annotations
 
@@ -15,29 +16,60 @@ from stable_baselines3.common.type_aliases import TensorDict
 
 
 class ChunkSamples(NamedTuple):
-    observations: th.Tensor | TensorDict  # (n_chunks * chunk_len, ...)
+    """A minibatch of sequences. Per-step tensors hold the real steps only, sequence after sequence (each
+    sequence's steps in time order), so that a plain ``.mean()`` over them is a mean over steps."""
+
+    observations: th.Tensor | TensorDict  # (n_valid, ...)
     actions: th.Tensor
     old_values: th.Tensor
-    old_log_prob: th.Tensor
+    old_log_prob: th.Tensor  # log-probability under the policy that acted (the behaviour policy)
+    proximal_log_prob: th.Tensor  # log-probability under the policy the update starts from (see base)
     advantages: th.Tensor  # risk-adjusted advantages (Eq. 1)
     returns: th.Tensor
     uncertainty: th.Tensor  # clamped ensemble variance per step (Eq. 2)
-    bootstrap_weights: th.Tensor  # (M, n_chunks * chunk_len)
-    rnn_states: RNNStates  # state before the first step of each chunk, (n_layers, n_chunks, hidden)
-    episode_starts: th.Tensor  # (n_chunks, chunk_len)
-    flat_index: th.Tensor  # (n_chunks * chunk_len,) index into the (n_steps * n_envs) flattening (time-major)
+    bootstrap_weights: th.Tensor  # (M, n_valid)
+    rnn_states: RNNStates  # state before the first step of each sequence, (n_layers, n_sequences, hidden)
+    sequence_mask: th.Tensor  # (n_sequences, chunk_len) bool, True on real steps (a prefix of each row)
+    flat_index: th.Tensor  # (n_valid,) index into the (n_steps * n_envs) flattening (time-major)
 
 
-def to_chunks(array: np.ndarray, chunk_len: int) -> np.ndarray:
-    """(n_steps, n_envs, ...) -> (n_envs * n_steps / chunk_len, chunk_len, ...), env-major then time."""
-    n_steps, n_envs = array.shape[:2]
-    out = array.reshape(n_steps // chunk_len, chunk_len, n_envs, *array.shape[2:])
-    out = np.moveaxis(out, 2, 0)  # (n_envs, n_chunks_per_env, chunk_len, ...)
-    return out.reshape(n_envs * (n_steps // chunk_len), chunk_len, *array.shape[2:])
+class SequenceLayout(NamedTuple):
+    """How a rollout is cut into sequences of at most ``chunk_len`` steps (see :func:`sequence_layout`)."""
+
+    rows: np.ndarray  # (n_sequences, chunk_len) time-major flat index t * n_envs + e of each step, -1 = padding
+    env: np.ndarray  # (n_sequences,) environment of each sequence
+    chunk: np.ndarray  # (n_sequences,) index t // chunk_len of the chunk holding the sequence
+    starts_episode: np.ndarray  # (n_sequences,) bool: the sequence's first step starts an episode
+    lengths: np.ndarray  # (n_sequences,)
+
+
+def sequence_layout(episode_starts: np.ndarray, chunk_len: int) -> SequenceLayout:
+    """Cut each environment's rollout at every ``chunk_len``-th step and at every episode start.
+
+    Every sequence then starts either at a chunk boundary (from the recurrent state stored there) or at an
+    episode start (from the zero state), and no episode starts inside a sequence: a batch of sequences,
+    padded to ``chunk_len``, goes through the RNN in one call.
+
+    :param episode_starts: (n_steps, n_envs), 1 where step t is the first step of an episode
+    :param chunk_len: the longest sequence (the truncated-BPTT length); must divide n_steps
+    :return: the layout, sequences ordered by environment, then time
+    """
+    n_steps, n_envs = episode_starts.shape
+    is_start = np.asarray(episode_starts, dtype=bool).T.copy()  # (n_envs, n_steps)
+    is_start[:, ::chunk_len] = True  # chunk boundaries start sequences too
+    env, time = np.nonzero(is_start)
+    ends = np.append(time[1:], n_steps)
+    ends[np.append(env[1:] != env[:-1], True)] = n_steps  # the last sequence of an env runs to the rollout's end
+    lengths = ends - time
+    offsets = np.arange(chunk_len)
+    steps = time[:, None] + offsets[None, :]
+    rows = np.where(offsets[None, :] < lengths[:, None], steps * n_envs + env[:, None], -1)
+    episode_start = np.asarray(episode_starts, dtype=bool)[time, env]
+    return SequenceLayout(rows, env, time // chunk_len, episode_start, lengths)
 
 
 class _ChunkStorageMixin:
-    """Recurrent states per step and the per-step extras; chunk generation over them."""
+    """Recurrent states at chunk boundaries and the per-step extras; sequence minibatches over them."""
 
     buffer_size: int
     n_envs: int
@@ -48,7 +80,7 @@ class _ChunkStorageMixin:
     returns: np.ndarray
     episode_starts: np.ndarray
     # provided by the concrete buffers below
-    _chunked_observations: Callable[[int], np.ndarray | dict[str, np.ndarray]]
+    _flat_observations: Callable[[], np.ndarray | dict[str, np.ndarray]]
 
     def __init__(
         self,
@@ -58,127 +90,136 @@ class _ChunkStorageMixin:
         state_shape: tuple[int, int, int],
         n_state_tensors: int,
         n_heads: int,
+        chunk_len: int,
         device: th.device | str = "auto",
         gae_lambda: float = 1,
         gamma: float = 0.99,
         n_envs: int = 1,
     ) -> None:
         # state_shape: (n_layers, n_envs, hidden); (0, n_envs, 0) for a feed-forward policy
+        if buffer_size % chunk_len:
+            raise ValueError(f"the rollout length ({buffer_size}) must be a multiple of chunk_len ({chunk_len})")
         self.state_shape = state_shape
         self.n_state_tensors = n_state_tensors
         self.n_heads = n_heads
+        self.chunk_len = chunk_len
         super().__init__(buffer_size, observation_space, action_space, device, gae_lambda, gamma, n_envs)  # type: ignore[call-arg]
 
     def reset(self) -> None:
         super().reset()  # type: ignore[misc]
         n_layers, n_envs, hidden = self.state_shape
-        shape = (self.buffer_size, self.n_state_tensors, n_layers, n_envs, hidden)
+        # Sequences start from a stored state only at chunk boundaries: nothing else is stored
+        shape = (self.buffer_size // self.chunk_len, self.n_state_tensors, n_layers, n_envs, hidden)
         self.pi_states = np.zeros(shape, dtype=np.float32)
         self.vf_states = np.zeros(shape, dtype=np.float32)
         self.risk_advantages = np.zeros((self.buffer_size, self.n_envs), dtype=np.float32)
         self.uncertainty = np.zeros((self.buffer_size, self.n_envs), dtype=np.float32)
+        # The update's proximal policy; the behaviour policy's log-probabilities until the update says otherwise
+        self.proximal_log_probs = np.zeros((self.buffer_size, self.n_envs), dtype=np.float32)
         self.bootstrap_weights = np.ones((self.n_heads, self.buffer_size, self.n_envs), dtype=np.float32)
-        self._static_chunks: tuple[int, dict[str, Any]] | None = None
+        self._static: dict[str, Any] | None = None
 
     def compute_returns_and_advantage(self, last_values: th.Tensor, dones: np.ndarray) -> None:
         super().compute_returns_and_advantage(last_values, dones)  # type: ignore[misc]
-        self._static_chunks = None  # the returns changed
+        self.proximal_log_probs[:] = self.log_probs
+        self._static = None  # the returns changed
 
     def add_states(self, pos: int, rnn_states: RNNStates) -> None:
-        if self.n_state_tensors == 0:
+        """Store the recurrent states before step ``pos`` when ``pos`` starts a chunk."""
+        if self.n_state_tensors == 0 or pos % self.chunk_len:
             return
-        self.pi_states[pos] = np.stack([s.cpu().numpy() for s in rnn_states.pi])
-        self.vf_states[pos] = np.stack([s.cpu().numpy() for s in rnn_states.vf])
+        self.pi_states[pos // self.chunk_len] = np.stack([s.cpu().numpy() for s in rnn_states.pi])
+        self.vf_states[pos // self.chunk_len] = np.stack([s.cpu().numpy() for s in rnn_states.vf])
 
-    def chunk_count(self, chunk_len: int) -> int:
-        return self.n_envs * (self.buffer_size // chunk_len)
+    @property
+    def layout(self) -> SequenceLayout:
+        return self._static_arrays()["layout"]
 
-    def get_chunks(
-        self, chunk_len: int, batch_size: int | None = None, shuffle: bool = True
+    def get_sequences(
+        self, batch_size: int | None = None, shuffle: bool = True, subsample: int = 1
     ) -> Generator[ChunkSamples, None, None]:
-        """Yield minibatches of ``batch_size`` steps (``batch_size // chunk_len`` whole chunks).
+        """Yield minibatches of whole sequences holding about ``batch_size`` steps each (SB3's meaning of
+        ``batch_size``); ``batch_size=None``: the whole rollout as one batch.
 
-        With ``batch_size=None`` the whole rollout comes as one batch.
+        :param subsample: keep one sequence in ``subsample`` (sequences ``0, k, 2k, ...`` in layout order)
         """
-        n_chunks = self.chunk_count(chunk_len)
-        per_batch = n_chunks if batch_size is None else max(1, batch_size // chunk_len)
+        static = self._static_arrays()
+        layout: SequenceLayout = static["layout"]
+        n_sequences = len(layout.lengths)
         # The global generator, as SB3's buffers: seeded by set_random_seed, so runs are reproducible
-        order = np.random.permutation(n_chunks) if shuffle else np.arange(n_chunks)  # noqa: NPY002
-        static = self._chunked_rollout(chunk_len)
-        # What the update writes between passes (risk advantages, uncertainty, bootstrap masks) is re-chunked
-        arrays = {
-            **static["arrays"],
-            "advantages": to_chunks(self.risk_advantages, chunk_len),
-            "uncertainty": to_chunks(self.uncertainty, chunk_len),
-        }
-        boot = np.stack([to_chunks(w, chunk_len) for w in self.bootstrap_weights])  # (M, n_chunks, L)
-        for start in range(0, n_chunks, per_batch):
-            idx = order[start : start + per_batch]
-            yield self._chunk_samples(idx, static["obs"], arrays, boot, static["pi0"], static["vf0"])
-
-    def _chunked_rollout(self, chunk_len: int) -> dict[str, Any]:
-        """The chunked layout of what the rollout recorded, built once per rollout (per ``chunk_len``): the update
-        asks for chunks many times (every epoch of actor and critic, every KL check)."""
-        if self._static_chunks is not None and self._static_chunks[0] == chunk_len:
-            return self._static_chunks[1]
-        flat_index = np.arange(self.buffer_size * self.n_envs).reshape(self.buffer_size, self.n_envs)
-        static: dict[str, Any] = {
-            "obs": self._chunked_observations(chunk_len),
-            "arrays": {
-                "actions": to_chunks(self.actions, chunk_len),
-                "old_values": to_chunks(self.values, chunk_len),
-                "old_log_prob": to_chunks(self.log_probs, chunk_len),
-                "returns": to_chunks(self.returns, chunk_len),
-                "episode_starts": to_chunks(self.episode_starts, chunk_len),
-                "flat_index": to_chunks(flat_index, chunk_len),
-            },
-            "pi0": None,
-            "vf0": None,
-        }
-        if self.n_state_tensors:
-            # States at the first step of each chunk: (n_chunks, n_state_tensors, n_layers, hidden)
-            static["pi0"] = to_chunks(np.moveaxis(self.pi_states, 3, 1), chunk_len)[:, 0]
-            static["vf0"] = to_chunks(np.moveaxis(self.vf_states, 3, 1), chunk_len)[:, 0]
-        self._static_chunks = (chunk_len, static)
-        return static
-
-    def _chunk_samples(
-        self,
-        idx: np.ndarray,
-        obs: np.ndarray | dict[str, np.ndarray],
-        arrays: dict[str, np.ndarray],
-        boot: np.ndarray,
-        pi0: np.ndarray | None,
-        vf0: np.ndarray | None,
-    ) -> ChunkSamples:
-        def flat(a: np.ndarray) -> th.Tensor:
-            sel = a[idx]
-            return th.as_tensor(sel.reshape(sel.shape[0] * sel.shape[1], *sel.shape[2:]), device=self.device)
-
-        if isinstance(obs, dict):
-            obs_t: th.Tensor | TensorDict = {k: flat(v) for k, v in obs.items()}
+        order = np.random.permutation(n_sequences) if shuffle else np.arange(n_sequences)  # noqa: NPY002
+        order = order[::subsample] if subsample > 1 else order
+        if batch_size is None:
+            bounds = [0, len(order)]
         else:
-            obs_t = flat(obs)
+            # Cut where the running number of steps passes a multiple of batch_size
+            steps = np.cumsum(layout.lengths[order])
+            cuts = np.searchsorted(steps, np.arange(batch_size, int(steps[-1]), batch_size), side="left") + 1
+            bounds = [0, *sorted(set(int(c) for c in cuts if 0 < c < len(order))), len(order)]
+        # What the update writes between passes (risk advantages, uncertainty, bootstrap masks) is read fresh
+        fresh = {
+            "advantages": self.risk_advantages.reshape(-1),
+            "uncertainty": self.uncertainty.reshape(-1),
+            "proximal_log_prob": self.proximal_log_probs.reshape(-1),
+        }
+        boot = self.bootstrap_weights.reshape(self.n_heads, -1)
+        for begin, end in zip(bounds[:-1], bounds[1:], strict=True):
+            yield self._sequence_samples(order[begin:end], static, fresh, boot)
 
-        def states(arr: np.ndarray | None) -> tuple[th.Tensor, ...]:
-            if arr is None:
+    def _static_arrays(self) -> dict[str, Any]:
+        """The flat views and the layout of what the rollout recorded, built once per rollout: the update asks for
+        sequences many times (every epoch of actor and critic, every KL check)."""
+        if self._static is not None:
+            return self._static
+        n = self.buffer_size * self.n_envs
+        self._static = {
+            "layout": sequence_layout(self.episode_starts, self.chunk_len),
+            "obs": self._flat_observations(),
+            "actions": self.actions.reshape(n, *self.actions.shape[2:]),
+            "old_values": self.values.reshape(n),
+            "old_log_prob": self.log_probs.reshape(n),
+            "returns": self.returns.reshape(n),
+        }
+        return self._static
+
+    def _sequence_samples(
+        self, idx: np.ndarray, static: dict[str, Any], fresh: dict[str, np.ndarray], boot: np.ndarray
+    ) -> ChunkSamples:
+        layout: SequenceLayout = static["layout"]
+        padded = layout.rows[idx]
+        mask = padded >= 0
+        rows = padded[mask]  # sequence after sequence, time order inside each
+
+        def take(a: np.ndarray) -> th.Tensor:
+            return th.as_tensor(a[rows], device=self.device)
+
+        obs = static["obs"]
+        obs_t: th.Tensor | TensorDict = {k: take(v) for k, v in obs.items()} if isinstance(obs, dict) else take(obs)
+        keep = (~layout.starts_episode[idx]).astype(np.float32)[None, :, None]  # zero state at episode starts
+
+        def states(stored: np.ndarray) -> tuple[th.Tensor, ...]:
+            if self.n_state_tensors == 0:
                 return ()
-            sel = th.as_tensor(arr[idx], device=self.device)  # (B, n_state, n_layers, hidden)
-            return tuple(sel[:, i].transpose(0, 1).contiguous() for i in range(sel.shape[1]))
+            # stored: (n_chunks, n_state, n_layers, n_envs, hidden) -> per tensor (n_layers, B, hidden)
+            sel = stored[layout.chunk[idx], :, :, layout.env[idx]]  # (B, n_state, n_layers, hidden)
+            return tuple(
+                th.as_tensor(np.ascontiguousarray(sel[:, i].transpose(1, 0, 2)) * keep, device=self.device)
+                for i in range(self.n_state_tensors)
+            )
 
-        b = boot[:, idx]
         return ChunkSamples(
             observations=obs_t,
-            actions=flat(arrays["actions"]),
-            old_values=flat(arrays["old_values"]),
-            old_log_prob=flat(arrays["old_log_prob"]),
-            advantages=flat(arrays["advantages"]),
-            returns=flat(arrays["returns"]),
-            uncertainty=flat(arrays["uncertainty"]),
-            bootstrap_weights=th.as_tensor(b.reshape(b.shape[0], -1), device=self.device),
-            rnn_states=RNNStates(states(pi0), states(vf0)),
-            episode_starts=th.as_tensor(arrays["episode_starts"][idx], device=self.device),
-            flat_index=flat(arrays["flat_index"]),
+            actions=take(static["actions"]),
+            old_values=take(static["old_values"]),
+            old_log_prob=take(static["old_log_prob"]),
+            proximal_log_prob=take(fresh["proximal_log_prob"]),
+            advantages=take(fresh["advantages"]),
+            returns=take(static["returns"]),
+            uncertainty=take(fresh["uncertainty"]),
+            bootstrap_weights=th.as_tensor(boot[:, rows], device=self.device),
+            rnn_states=RNNStates(states(self.pi_states), states(self.vf_states)),
+            sequence_mask=th.as_tensor(mask, device=self.device),
+            flat_index=th.as_tensor(rows, device=self.device),
         )
 
 
@@ -188,14 +229,16 @@ class ChunkedRolloutBuffer(_ChunkStorageMixin, RolloutBuffer):
     :param state_shape: (n_layers, n_envs, hidden) of one recurrent state tensor, or (0, n_envs, 0)
     :param n_state_tensors: 2 for an LSTM, 1 for a GRU, 0 for a feed-forward policy
     :param n_heads: number of ensemble heads (for the bootstrap weights)
+    :param chunk_len: the longest training sequence; recurrent states are stored every ``chunk_len`` steps
     """
 
-    def _chunked_observations(self, chunk_len: int) -> np.ndarray:
-        return to_chunks(self.observations, chunk_len)
+    def _flat_observations(self) -> np.ndarray:
+        return self.observations.reshape(self.buffer_size * self.n_envs, *self.observations.shape[2:])
 
 
 class ChunkedDictRolloutBuffer(_ChunkStorageMixin, DictRolloutBuffer):
     """Dict-observation twin of :class:`ChunkedRolloutBuffer`."""
 
-    def _chunked_observations(self, chunk_len: int) -> dict[str, np.ndarray]:
-        return {k: to_chunks(v, chunk_len) for k, v in self.observations.items()}  # type: ignore[union-attr]
+    def _flat_observations(self) -> dict[str, np.ndarray]:
+        n = self.buffer_size * self.n_envs
+        return {k: v.reshape(n, *v.shape[2:]) for k, v in self.observations.items()}  # type: ignore[union-attr]

@@ -609,3 +609,20 @@ def evaluate_gate(
         decision=decision,
         n_pairs=int(deltas.size),
     )
+
+
+def has_evidence(deltas: ArrayLike, min_pairs: int = 2) -> bool:
+    """Whether paired deltas can support a decision at all.
+
+    A decision needs at least ``min_pairs`` pairs and at least one non-zero paired delta ``d_i``. Without
+    that, the standard error is 0 or undefined and Eq. 6's penalty alone would make the observed score negative:
+    a candidate that acts exactly like its incumbent would be rolled back for no reason. The caller neither
+    promotes nor rolls back on no evidence.
+
+    Raises:
+        ValueError: ``min_pairs < 1``.
+    """
+    if min_pairs < 1:
+        raise ValueError(f"min_pairs must be >= 1, got {min_pairs}")
+    d = np.asarray(deltas, dtype=np.float64).reshape(-1)
+    return bool(d.size >= min_pairs and np.any(d != 0.0))

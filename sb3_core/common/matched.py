@@ -307,22 +307,19 @@ def trajectory_uncertainty(policy: RecurrentEnsemblePolicy, episodes: MatchedEpi
     n = len(episodes.observations)
     lengths = np.array([len(o) for o in episodes.observations])
     horizon = int(lengths.max())
-    obs = np.zeros((n, horizon, *episodes.observations[0].shape[1:]), dtype=np.float32)
-    act = np.zeros((n, horizon, *episodes.actions[0].shape[1:]), dtype=episodes.actions[0].dtype)
-    for i, (o, a) in enumerate(zip(episodes.observations, episodes.actions, strict=True)):
-        obs[i, : len(o)] = o
-        act[i, : len(a)] = a
-    device = policy.device
-    starts = th.zeros((n, horizon), device=device)
-    starts[:, 0] = 1.0
-    with th.no_grad():
-        obs_t = th.as_tensor(obs.reshape(n * horizon, *obs.shape[2:]), device=device)
-        state = policy.initial_state(n).vf
-        latent = policy.critic_latent_chunks(obs_t, state, starts)
-        act_t = th.as_tensor(act.reshape(n * horizon, *act.shape[2:]), device=device)
-        u = ensemble_variance(policy.ensemble_q(latent, act_t), clip).reshape(n, horizon).cpu().numpy()
+    obs = np.concatenate(episodes.observations).astype(np.float32)
+    act = np.concatenate(episodes.actions)
     mask = np.arange(horizon)[None, :] < lengths[:, None]
-    return (u * mask).sum(axis=1) / lengths
+    device = policy.device
+    with th.no_grad():
+        state = policy.initial_state(n).vf
+        latent = policy.critic_latent_sequences(
+            th.as_tensor(obs, device=device), state, th.as_tensor(mask, device=device)
+        )
+        u = ensemble_variance(policy.ensemble_q(latent, th.as_tensor(act, device=device)), clip).cpu().numpy()
+    per_seed = np.zeros(mask.shape)
+    per_seed[mask] = u
+    return per_seed.sum(axis=1) / lengths
 
 
 def matched_evaluate(

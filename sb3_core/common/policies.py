@@ -13,7 +13,12 @@ import numpy as np
 import torch as th
 from gymnasium import spaces
 from sb3_contrib.common.recurrent.type_aliases import RNNStates
-from stable_baselines3.common.distributions import CategoricalDistribution, DiagGaussianDistribution, Distribution
+from stable_baselines3.common.distributions import (
+    CategoricalDistribution,
+    DiagGaussianDistribution,
+    Distribution,
+    StateDependentNoiseDistribution,
+)
 from stable_baselines3.common.policies import ActorCriticPolicy, BasePolicy
 from stable_baselines3.common.torch_layers import (
     BaseFeaturesExtractor,
@@ -40,7 +45,8 @@ class RecurrentEnsemblePolicy(ActorCriticPolicy):
     :param net_arch: MLP heads after the encoders (``dict(pi=[...], vf=[...])`` or a list for both)
     :param activation_fn: activation of the MLP heads
     :param ortho_init: orthogonal initialisation of the MLP heads
-    :param use_sde: not supported (must be False)
+    :param use_sde: generalized state-dependent exploration (gSDE, Box actions) instead of independent Gaussian
+        noise per step, as in SB3 and sb3-contrib
     :param log_std_init: initial log standard deviation (Box actions)
     :param features_extractor_class: features extractor (one for the actor, one for the critic)
     :param features_extractor_kwargs: keyword arguments of the features extractor
@@ -83,8 +89,8 @@ class RecurrentEnsemblePolicy(ActorCriticPolicy):
         lstm_hidden_size: int | None = None,
         n_lstm_layers: int | None = None,
     ) -> None:
-        if use_sde:
-            raise ValueError("use_sde is not supported by sb3_core policies")
+        if use_sde and not isinstance(action_space, spaces.Box):
+            raise ValueError("use_sde (gSDE) needs a Box action space")
         if squash_output:
             raise ValueError("squash_output is not supported by sb3_core policies")
         if not isinstance(action_space, (spaces.Box, spaces.Discrete)):
@@ -109,7 +115,7 @@ class RecurrentEnsemblePolicy(ActorCriticPolicy):
             net_arch=net_arch,
             activation_fn=activation_fn,
             ortho_init=ortho_init,
-            use_sde=False,
+            use_sde=use_sde,
             log_std_init=log_std_init,
             full_std=full_std,
             use_expln=use_expln,
@@ -173,8 +179,7 @@ class RecurrentEnsemblePolicy(ActorCriticPolicy):
             ensemble_net_arch=self.ensemble_net_arch,
             share_features_extractor=self.share_features_extractor,
         )
-        for key in ("use_sde", "squash_output", "full_std", "use_expln"):
-            data.pop(key, None)
+        data.pop("squash_output", None)
         return data
 
     def actor_modules(self) -> list[nn.Module]:
@@ -186,18 +191,22 @@ class RecurrentEnsemblePolicy(ActorCriticPolicy):
     def actor_parameters(self) -> list[nn.Parameter]:
         """The parameters the gate commits or rolls back (theta)."""
         params = [p for m in self.actor_modules() for p in m.parameters()]
-        if isinstance(self.action_dist, DiagGaussianDistribution):
+        if isinstance(self.action_dist, (DiagGaussianDistribution, StateDependentNoiseDistribution)):
             params.append(self.log_std)
         return params
 
-    def critic_parameters(self) -> list[nn.Parameter]:
-        """Value function and ensemble parameters (phi): trained every iteration, never gated."""
-        modules: list[nn.Module] = [self.mlp_extractor.value_net, self.value_net, self.ensemble]
+    def value_parameters(self) -> list[nn.Parameter]:
+        """The value function's parameters: its extractor, encoder, MLP and head."""
+        modules: list[nn.Module] = [self.mlp_extractor.value_net, self.value_net]
         if not self.share_features_extractor:
             modules.append(self.vf_features_extractor)
         if self.critic_encoder is not None:
             modules.append(self.critic_encoder)
         return [p for m in modules for p in m.parameters()]
+
+    def critic_parameters(self) -> list[nn.Parameter]:
+        """Value function and ensemble parameters (phi): trained every iteration, never gated."""
+        return [*self.value_parameters(), *self.ensemble.parameters()]
 
     def initial_state(self, batch_size: int) -> RNNStates:
         """Zero recurrent states for ``batch_size`` environments (empty tuples for a feed-forward policy)."""
@@ -251,7 +260,13 @@ class RecurrentEnsemblePolicy(ActorCriticPolicy):
         latent = self._features(obs, "pi")
         if self.actor_encoder is not None:
             latent, state = self.actor_encoder.step(latent, state, episode_starts)
-        head = self.action_net(self.mlp_extractor.forward_actor(latent))
+        latent_pi = self.mlp_extractor.forward_actor(latent)
+        if self.use_sde and not deterministic and noise is not None:
+            # gSDE's per-step scale depends on the latent: take it from the distribution
+            normal = self._get_action_dist_from_latent(latent_pi).distribution
+            assert isinstance(normal, th.distributions.Normal)
+            return gaussian_with_noise(normal.loc, normal.scale, noise), state
+        head = self.action_net(latent_pi)
         if isinstance(self.action_space, spaces.Discrete):
             actions = th.argmax(head, dim=-1) if deterministic or noise is None else categorical_with_noise(head, noise)
         elif deterministic or noise is None:
@@ -301,24 +316,25 @@ class RecurrentEnsemblePolicy(ActorCriticPolicy):
             return int(next(iter(obs.values())).shape[0])
         return int(obs.shape[0])
 
-    # ------------------------------------------------------------------ chunks (training)
-    def _encode_chunks(
-        self, features: th.Tensor, encoder: RecurrentEncoder | None, state: RNNState, episode_starts: th.Tensor
+    # ------------------------------------------------------------------ sequences (training)
+    def _encode_sequences(
+        self, features: th.Tensor, encoder: RecurrentEncoder | None, state: RNNState, sequence_mask: th.Tensor
     ) -> th.Tensor:
         if encoder is None:
             return features
-        return encoder.forward_chunks(features, state, episode_starts)
+        return encoder.forward_sequences(features, state, sequence_mask)
 
-    def actor_distribution_chunks(
-        self, obs: th.Tensor | dict[str, th.Tensor], state: RNNState, episode_starts: th.Tensor
+    def actor_distribution_sequences(
+        self, obs: th.Tensor | dict[str, th.Tensor], state: RNNState, sequence_mask: th.Tensor
     ) -> Distribution:
-        latent = self._encode_chunks(self._features(obs, "pi"), self.actor_encoder, state, episode_starts)
+        """The action distribution at every real step of a batch of sequences (see ``ChunkSamples``)."""
+        latent = self._encode_sequences(self._features(obs, "pi"), self.actor_encoder, state, sequence_mask)
         return self._get_action_dist_from_latent(self.mlp_extractor.forward_actor(latent))
 
-    def critic_latent_chunks(
-        self, obs: th.Tensor | dict[str, th.Tensor], state: RNNState, episode_starts: th.Tensor
+    def critic_latent_sequences(
+        self, obs: th.Tensor | dict[str, th.Tensor], state: RNNState, sequence_mask: th.Tensor
     ) -> th.Tensor:
-        return self._encode_chunks(self._features(obs, "vf"), self.critic_encoder, state, episode_starts)
+        return self._encode_sequences(self._features(obs, "vf"), self.critic_encoder, state, sequence_mask)
 
     # ------------------------------------------------------------------ SB3 prediction API
     def _predict(  # type: ignore[override]
@@ -381,9 +397,11 @@ def categorical_with_noise(logits: th.Tensor, noise: th.Tensor) -> th.Tensor:
 def sample_with_noise(distribution: Distribution, noise: th.Tensor) -> th.Tensor:
     """Draw actions from ``distribution`` with externally supplied noise (common random numbers).
 
-    Diagonal Gaussian: standard-normal noise of the action shape. Categorical: uniform noise of shape (batch, n).
+    Diagonal Gaussian (and gSDE's Gaussian): standard-normal noise of the action shape. Categorical: uniform noise
+    of shape (batch, n).
     """
-    if isinstance(distribution, DiagGaussianDistribution):
+    if isinstance(distribution, (DiagGaussianDistribution, StateDependentNoiseDistribution)):
+        # gSDE: its Gaussian's per-step scale, with independent noise per step instead of the exploration matrix
         normal = distribution.distribution
         return gaussian_with_noise(normal.loc, normal.scale, noise)
     if isinstance(distribution, CategoricalDistribution):

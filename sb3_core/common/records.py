@@ -15,7 +15,7 @@ class GateRecord:
     iteration: int
     timesteps: int
     decision: str  # "promote" | "monitor" | "rollback"
-    reason: str  # "gate", "nonfinite" or "no_gate"
+    reason: str  # "gate", "no_evidence", "nonfinite" or "no_gate"
     base_score: float
     total_penalty: float
     observed_score: float
@@ -44,6 +44,8 @@ class GateRecord:
     rollbacks: int
     profile: str
     seeds: list[int] = field(default_factory=list)
+    mode: str = "paired"  # where the pairs came from: "paired" (training rollouts) or "separate" (gate episodes)
+    unmatched_pairs: int = 0  # pairs whose first observations differed (an env that ignores its reset seed)
 
     def to_dict(self) -> dict[str, Any]:
         """JSON-safe: non-finite floats become None."""

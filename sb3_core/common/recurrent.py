@@ -1,11 +1,9 @@
-"""Recurrent history encoders processed in fixed-length chunks (truncated backpropagation through time).
+"""Recurrent history encoders trained on padded sequences (truncated backpropagation through time).
 
-sb3-contrib's ``RecurrentPPO`` re-pads whole episode sequences and steps them one time step at a time in
-Python whenever an episode starts inside a sequence. Here the rollout is cut into chunks of ``chunk_len`` steps
-(the paper's 8-step truncated history); each chunk starts from the hidden state stored during the rollout, and
-resets at episode starts are applied inside the chunk. A batch of chunks is processed with one RNN call when no
-episode starts inside any chunk, and with ``chunk_len`` batched single-step calls otherwise, so the Python loop
-is at most ``chunk_len`` long whatever the rollout length.
+The rollout buffer cuts each environment's rollout into sequences of at most ``chunk_len`` steps, at chunk
+boundaries and at episode starts. A sequence starts from the hidden state stored at its chunk boundary, or from
+zero at an episode start, and no episode starts inside it, so a batch of sequences goes through the RNN in one
+call of the fused kernel, with no per-step Python loop.
 """
 
 from __future__ import annotations
@@ -98,23 +96,19 @@ class RecurrentEncoder(nn.Module):
         new_state = (th.stack(hs), th.stack(cs)) if self.rnn_type == "lstm" else (th.stack(hs),)
         return x, new_state
 
-    def forward_chunks(self, features: th.Tensor, state: RNNState, episode_starts: th.Tensor) -> th.Tensor:
-        """Process a batch of chunks.
+    def forward_sequences(self, features: th.Tensor, state: RNNState, sequence_mask: th.Tensor) -> th.Tensor:
+        """Process a batch of sequences in one RNN call.
 
-        :param features: (n_chunks * chunk_len, input_dim), chunk-major
-        :param state: state before the first step of each chunk, tensors (n_layers, n_chunks, hidden)
-        :param episode_starts: (n_chunks, chunk_len)
-        :return: outputs (n_chunks * chunk_len, hidden), chunk-major
+        No episode starts inside a sequence (the buffer cuts them there), so the whole batch is one call of
+        the fused kernel; padding follows each sequence's real steps and cannot change their outputs.
+
+        :param features: (n_valid, input_dim), the real steps sequence after sequence
+        :param state: state before the first step of each sequence, tensors (n_layers, n_sequences, hidden)
+        :param sequence_mask: (n_sequences, max_len) bool, True on real steps (a prefix of each row)
+        :return: outputs (n_valid, hidden), in the order of ``features``
         """
-        n_chunks, chunk_len = episode_starts.shape
-        x = features.reshape(n_chunks, chunk_len, -1)
-        state = reset_state(state, episode_starts[:, 0])
-        if chunk_len == 1 or not bool(episode_starts[:, 1:].any()):
-            out, _ = self._call(x, state)
-            return out.reshape(n_chunks * chunk_len, self.hidden_size)
-        outputs = []
-        no_reset = th.zeros_like(episode_starts[:, 0])
-        for t in range(chunk_len):
-            out, state = self.step(x[:, t], state, episode_starts[:, t] if t > 0 else no_reset)
-            outputs.append(out)
-        return th.stack(outputs, dim=1).reshape(n_chunks * chunk_len, self.hidden_size)
+        n_sequences, max_len = sequence_mask.shape
+        x = features.new_zeros(n_sequences, max_len, features.shape[-1])
+        x[sequence_mask] = features
+        out, _ = self._call(x, state)
+        return out[sequence_mask]

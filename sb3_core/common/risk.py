@@ -169,6 +169,26 @@ def tamar_cvar_weights(returns: ArrayLike, alpha: float) -> np.ndarray:
     return np.where(arr <= var, diff, 0.0) / alpha
 
 
+def _check_trajectory_arrays(
+    advantages: ArrayLike, trajectory_ids: ArrayLike, trajectory_returns: ArrayLike
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Advantages (float), trajectory ids of the same shape indexing the returns, and the returns, checked."""
+    adv = np.asarray(advantages)
+    if not np.issubdtype(adv.dtype, np.floating):
+        adv = adv.astype(np.float64)
+    ids = np.asarray(trajectory_ids)
+    if ids.shape != adv.shape:
+        raise ValueError(f"trajectory_ids must have the shape of advantages, got {ids.shape} and {adv.shape}")
+    if ids.size and not np.issubdtype(ids.dtype, np.integer):
+        raise ValueError(f"trajectory_ids must be integers, got dtype {ids.dtype}")
+    rets = _as_returns(trajectory_returns, "trajectory_returns")
+    if ids.size and (ids.min() < 0 or ids.max() >= rets.size):
+        raise ValueError(
+            f"trajectory_ids must index trajectory_returns (0..{rets.size - 1}), got range [{ids.min()}, {ids.max()}]"
+        )
+    return adv, ids, rets
+
+
 def risk_weighted_advantages(
     advantages: ArrayLike,
     trajectory_ids: ArrayLike,
@@ -202,24 +222,73 @@ def risk_weighted_advantages(
     Raises:
         ValueError: shape mismatch, non-integer or out-of-range ids, bad ``alpha``/``lam``/returns.
     """
-    adv = np.asarray(advantages)
-    if not np.issubdtype(adv.dtype, np.floating):
-        adv = adv.astype(np.float64)
-    ids = np.asarray(trajectory_ids)
-    if ids.shape != adv.shape:
-        raise ValueError(f"trajectory_ids must have the shape of advantages, got {ids.shape} and {adv.shape}")
-    if ids.size and not np.issubdtype(ids.dtype, np.integer):
-        raise ValueError(f"trajectory_ids must be integers, got dtype {ids.dtype}")
-    rets = _as_returns(trajectory_returns, "trajectory_returns")
+    adv, ids, rets = _check_trajectory_arrays(advantages, trajectory_ids, trajectory_returns)
     alpha = validate_alpha(alpha)
     lam = validate_nonneg("lam", lam)
-    if ids.size and (ids.min() < 0 or ids.max() >= rets.size):
-        raise ValueError(
-            f"trajectory_ids must index trajectory_returns (0..{rets.size - 1}), got range [{ids.min()}, {ids.max()}]"
-        )
     weights = tamar_cvar_weights(rets, alpha)
     out = adv.astype(adv.dtype, copy=True)
     if lam == 0.0 or ids.size == 0:
         return out
     out += (lam * weights[ids.astype(np.intp)]).astype(adv.dtype)
     return out
+
+
+#: The CVaR policy-gradient estimators of :func:`cvar_advantages`
+CVAR_ESTIMATORS = ("tail_advantage", "tamar")
+
+
+def tail_weighted_advantages(
+    advantages: ArrayLike,
+    trajectory_ids: ArrayLike,
+    trajectory_returns: ArrayLike,
+    alpha: float,
+    lam: float,
+) -> np.ndarray:
+    """Per-step advantages for ``J = E[R] + lam * cvar(R, alpha)`` (Eq. 1) with per-step credit::
+
+        adv'_t = adv_t * (1 + (lam / alpha) * 1[R_i <= VaR_alpha]),    i = trajectory_ids[t]
+
+    The CVaR term's gradient is the policy gradient of the lower alpha-tail, each of its steps credited with
+    its own advantage: ``(1 / alpha) E[1[R <= VaR_alpha] sum_t A_t grad log pi(a_t | h_t)]``. Tamar's
+    estimator (:func:`risk_weighted_advantages`) credits every step of a tail trajectory with the same
+    constant ``(R_i - VaR_alpha) / alpha``, whatever that step did; this one keeps which actions of a bad
+    trajectory were good or bad. It treats tail membership as given (it drops the change of the tail set with
+    theta), which is the approximation it makes. Outside the tail the advantages are unchanged; the expected
+    weight is ``1 + lam``, and the sign of every advantage is kept.
+
+    Args:
+        advantages: per-step advantages, any shape.
+        trajectory_ids: integer array of the same shape; each entry indexes ``trajectory_returns``.
+        trajectory_returns: 1-D array of per-trajectory returns ``R_i``.
+        alpha: CVaR tail level in ``(0, 1]``.
+        lam: risk weight ``lambda >= 0``; ``lam = 0`` returns a copy of ``advantages``.
+
+    Returns:
+        Array of ``advantages``' shape (its float dtype, float64 for non-float input).
+    """
+    adv, ids, rets = _check_trajectory_arrays(advantages, trajectory_ids, trajectory_returns)
+    alpha = validate_alpha(alpha)
+    lam = validate_nonneg("lam", lam)
+    out = adv.astype(adv.dtype, copy=True)
+    if lam == 0.0 or ids.size == 0:
+        return out
+    in_tail = rets <= value_at_risk(rets, alpha)
+    out *= (1.0 + (lam / alpha) * in_tail[ids.astype(np.intp)]).astype(adv.dtype)
+    return out
+
+
+def cvar_advantages(
+    estimator: str,
+    advantages: ArrayLike,
+    trajectory_ids: ArrayLike,
+    trajectory_returns: ArrayLike,
+    alpha: float,
+    lam: float,
+) -> np.ndarray:
+    """Eq. 1's risk-aware advantages by the named estimator: ``"tail_advantage"``
+    (:func:`tail_weighted_advantages`) or ``"tamar"`` (:func:`risk_weighted_advantages`)."""
+    if estimator == "tail_advantage":
+        return tail_weighted_advantages(advantages, trajectory_ids, trajectory_returns, alpha, lam)
+    if estimator == "tamar":
+        return risk_weighted_advantages(advantages, trajectory_ids, trajectory_returns, alpha, lam)
+    raise ValueError(f"cvar_estimator must be one of {CVAR_ESTIMATORS}, got {estimator!r}")

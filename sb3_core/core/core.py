@@ -2,38 +2,76 @@
 
 from __future__ import annotations
 
+import copy
 import dataclasses
 from collections.abc import Callable, Iterator
+from dataclasses import dataclass
 from typing import Any, ClassVar, TypeVar
 
 import gymnasium as gym
 import numpy as np
 import torch as th
+from sb3_contrib.common.recurrent.type_aliases import RNNStates
 from stable_baselines3.common.callbacks import BaseCallback, CallbackList
 from stable_baselines3.common.type_aliases import GymEnv, MaybeCallback, Schedule
 from stable_baselines3.common.utils import FloatSchedule
 from stable_baselines3.common.vec_env import VecEnv
 
 from sb3_core.common import gate as gate_math
-from sb3_core.common.base import RiskAwareOnPolicyAlgorithm, _require, _require_int
+from sb3_core.common.base import (
+    ActorState,
+    CriticFit,
+    RiskAwareOnPolicyAlgorithm,
+    _base_vec_env,
+    _require,
+    _require_int,
+)
 from sb3_core.common.matched import MatchedEnvPool, MatchedEpisodes, run_matched_episodes, trajectory_uncertainty
-from sb3_core.common.policies import RecurrentEnsemblePolicy
+from sb3_core.common.pairing import CANDIDATE, MatchedPairs
+from sb3_core.common.policies import RecurrentEnsemblePolicy, sample_with_noise
 from sb3_core.common.records import GateRecord
 
 SelfCORE = TypeVar("SelfCORE", bound="CORE")
 
 MONITOR_MODES = ("keep", "blend")
 SEED_REFRESH = ("always", "promote")
+#: Where the gate's pairs come from: the training rollouts, or episodes run only for the gate
+GATE_MODES = ("paired", "separate")
+#: The Eq. 6-9 fields of a gate record, named once
+SCORE_FIELDS = tuple(f.name for f in dataclasses.fields(gate_math.GateScores) if f.name != "decision")
+
+
+@dataclass(frozen=True)
+class CandidateStep:
+    """Eq. 3 on one rollout: the working actor's step, and how the trust region bounded it."""
+
+    kl: float  # measured mean KL(pi_after || pi_before) on the whole batch, <= epsilon
+    epsilon: float
+    backtracks: int
+    surrogate_gain: float  # Eq. 4's Delta^sur per step, over the policy the step started from
+    logs: dict[str, float]
+
+    def record(self, logger: Any) -> None:
+        for key, value in self.logs.items():
+            logger.record(key, value)
+        logger.record("train/kl_trust_region", self.kl)
+        logger.record("train/trust_region_backtracks", float(self.backtracks))
+        logger.record("train/trust_region_epsilon", self.epsilon)
 
 
 class CORE(RiskAwareOnPolicyAlgorithm):
     """Uncertainty-gated, risk-aware, trust-region policy optimisation (Algorithm 1).
 
-    Each iteration: collect a rollout with the committed policy; fit the bootstrap ensemble critic (Eq. 2);
-    build the candidate by maximising the clipped surrogate of the CVaR objective (Eq. 1) minus beta times the
-    ensemble uncertainty, then backtrack toward the incumbent until the measured mean
-    KL(pi_candidate || pi_incumbent) on the batch is <= epsilon (Eq. 3); evaluate candidate and incumbent on one
-    matched seed set and promote, monitor or roll back (Eqs. 6-9). Only promote commits the candidate.
+    Each iteration: collect a rollout; fit the bootstrap ensemble critic (Eq. 2); judge the candidate against
+    the incumbent on matched pairs (Eqs. 6-9) and promote, monitor or roll back; then move the working actor by
+    the clipped surrogate of the CVaR objective (Eq. 1) minus beta times the ensemble uncertainty, backtracked
+    until the measured mean KL to the actor it started from is <= epsilon (Eq. 3). Only promote commits.
+
+    With ``gate_mode="paired"`` (the default) the pairs come from the training rollouts themselves: the envs are
+    split into pairs reset with one seed and sharing their action noise; one env of each pair acts with the
+    incumbent theta_k, the other with the candidate theta*, and both are training data (the update weights each
+    step by its behaviour policy). The gate spends no env step of its own. With ``gate_mode="separate"``, the
+    candidate and the incumbent are run on extra matched episodes after each update (counted in the budget).
 
     The parameters of :class:`~sb3_core.common.base.RiskAwareOnPolicyAlgorithm` apply, plus:
 
@@ -41,19 +79,24 @@ class CORE(RiskAwareOnPolicyAlgorithm):
     :param target_kl: epsilon, the trust-region radius of Eq. 3 on the mean KL(pi_theta* || pi_theta_k)
     :param max_backtracks: halvings of the step toward theta_k before the candidate falls back to theta_k
     :param gate: False is the no-gate ablation (every candidate is committed)
+    :param gate_mode: ``"paired"``: pairs from the training rollouts (no extra env steps); ``"separate"``:
+        extra matched gate episodes after each update (the first design, kept for the ablation)
     :param gate_profile: ``"default"``, ``"paper"`` or a :class:`~sb3_core.common.gate.GateProfile`
-    :param gate_kwargs: overrides of the profile's fields (e.g. ``dict(q=0.9, n_seeds=8)``), YAML-friendly
-    :param gate_env: environment of the matched evaluation: an env id or a factory; None uses the training
-        environment's id (its registered spec)
-    :param gate_env_kwargs: keyword arguments of ``gym.make`` when ``gate_env`` is an id
-    :param gate_horizon: cap on the length of gate episodes (None: full episodes)
-    :param gate_every: judge the candidate every K iterations; in between, updates accumulate on a working copy
-        and the last committed policy stays the incumbent
-    :param gate_deterministic: deterministic gate actions; otherwise common random numbers per seed
-    :param gate_seed_refresh: ``"promote"`` (default) keeps the matched set while the incumbent stays, so the
-        incumbent's side of the pairs is reused (its uncertainty re-measured under the current critic) and a
-        decision after a rollback costs half; ``"always"`` draws a new set every decision
-    :param gate_counts_budget: gate environment steps count against ``total_timesteps`` (budget parity)
+    :param gate_kwargs: overrides of the profile's fields (e.g. ``dict(q=0.9, n_seeds=8)``), YAML-friendly;
+        ``n_seeds`` is the number of pairs a decision needs
+    :param gate_env: separate mode: environment of the matched evaluation, an env id or a factory; None uses
+        the training environment's id (its registered spec)
+    :param gate_env_kwargs: separate mode: keyword arguments of ``gym.make`` when ``gate_env`` is an id
+    :param gate_horizon: score only the first ``gate_horizon`` steps of each paired episode (separate mode: cap
+        the gate episodes); None: whole episodes
+    :param gate_every: separate mode: judge the candidate every K iterations; in between, updates accumulate
+        on a working copy while the committed policy collects the rollouts
+    :param gate_deterministic: separate mode: deterministic gate actions; otherwise common random numbers
+    :param gate_seed_refresh: separate mode: ``"promote"`` (default) keeps the matched set while the incumbent
+        stays, so the incumbent's side of the pairs is reused (its uncertainty re-measured under the current
+        critic) and a decision after a rollback costs half; ``"always"`` draws a new set every decision
+    :param gate_counts_budget: separate mode: gate environment steps count against ``total_timesteps``
+        (budget parity; the paired gate has no steps of its own)
     :param score_scale: divide paired return deltas by this (default 1: raw returns), or ``"auto"``: by the
         standard deviation of recent training episode returns. With ``"auto"`` the paper's c_u and c_0 demand
         an improvement of 1-4% of the return spread per iteration, which stalled learning on the pendulum lane
@@ -83,11 +126,14 @@ class CORE(RiskAwareOnPolicyAlgorithm):
         ent_coef: float = 0.0,
         vf_coef: float = 0.5,
         max_grad_norm: float = 0.5,
+        use_sde: bool = False,
+        sde_sample_freq: int = -1,
         target_kl: float = 0.02,
         max_backtracks: int = 10,
         chunk_len: int = 8,
         cvar_alpha: float = 0.4,
         cvar_lambda: float = 0.95,
+        cvar_estimator: str = "tail_advantage",
         uncertainty_coef: float = 0.05,
         robust: bool = True,
         ensemble_coef: float = 1.0,
@@ -96,6 +142,7 @@ class CORE(RiskAwareOnPolicyAlgorithm):
         normalize_advantage: bool = True,
         nonfinite_env: str = "raise",
         gate: bool = True,
+        gate_mode: str = "paired",
         gate_profile: str | gate_math.GateProfile = "default",
         gate_kwargs: dict[str, Any] | None = None,
         gate_env: str | Callable[[], gym.Env] | None = None,
@@ -128,6 +175,12 @@ class CORE(RiskAwareOnPolicyAlgorithm):
         if gate_horizon is not None:
             _require_int("gate_horizon", gate_horizon, 1)
         _require_int("gate_every", gate_every, 1)
+        _require(gate_mode in GATE_MODES, f"gate_mode must be one of {GATE_MODES}, got {gate_mode!r}")
+        _require(
+            gate_mode != "paired" or self.gate_profile.n_seeds >= 2,
+            f"the paired gate needs n_seeds >= 2 pairs per decision (for a standard error), got "
+            f"{self.gate_profile.n_seeds}",
+        )
         _require(
             gate_seed_refresh in SEED_REFRESH,
             f"gate_seed_refresh must be one of {SEED_REFRESH}, got {gate_seed_refresh!r}",
@@ -146,6 +199,7 @@ class CORE(RiskAwareOnPolicyAlgorithm):
         self.target_kl = target_kl
         self.max_backtracks = max_backtracks
         self.gate = gate
+        self.gate_mode = gate_mode
         self.gate_env = gate_env
         self.gate_env_kwargs = dict(gate_env_kwargs or {})
         self.gate_horizon = gate_horizon
@@ -159,7 +213,7 @@ class CORE(RiskAwareOnPolicyAlgorithm):
         self.pivot_factor = pivot_factor
         self.pivot_min_scale = pivot_min_scale
         self.pivot_relax = pivot_relax
-        # The training env id, kept so the gate can rebuild matched envs (also after load)
+        # Separate mode: the training env id, kept so the gate can rebuild matched envs (also after load)
         self._train_env_id = env if isinstance(env, str) else None
         super().__init__(
             policy,
@@ -173,9 +227,12 @@ class CORE(RiskAwareOnPolicyAlgorithm):
             ent_coef=ent_coef,
             vf_coef=vf_coef,
             max_grad_norm=max_grad_norm,
+            use_sde=use_sde,
+            sde_sample_freq=sde_sample_freq,
             chunk_len=chunk_len,
             cvar_alpha=cvar_alpha,
             cvar_lambda=cvar_lambda,
+            cvar_estimator=cvar_estimator,
             uncertainty_coef=uncertainty_coef,
             robust=robust,
             ensemble_coef=ensemble_coef,
@@ -193,7 +250,7 @@ class CORE(RiskAwareOnPolicyAlgorithm):
         )
         if _init_setup_model:
             self._setup_model()
-            if self.gate and self.env is not None:
+            if self.gate and self.gate_mode == "separate" and self.env is not None:
                 # Build the matched-seed environments with the training ones, before learn() (after a load they
                 # are built at the first decision)
                 self._gate_envs(self.gate_profile.n_seeds)
@@ -213,18 +270,27 @@ class CORE(RiskAwareOnPolicyAlgorithm):
             self.gate_counts = {"promote": 0, "monitor": 0, "rollback": 0}
             self.gate_iteration = 0
             self.total_gate_env_steps = 0
+            self.matched_resets = 0
             seed = 0 if self.seed is None else int(self.seed)
             self.gate_rng = np.random.default_rng(np.random.SeedSequence([seed, 7]))
+            # theta_k, the committed policy (None until the first update)
+            self._incumbent: ActorState | None = None
+            # Paired mode: theta*, the candidate under judgement, and its pairs; the working actor (self.policy)
+            # is what the updates move, ahead of both
+            self._candidate: ActorState | None = None
+            self._candidate_gain = float("nan")
+            self._pairs: MatchedPairs | None = None
+            self._noise_rngs: list[np.random.Generator] | None = None
+            # The working actor between two learn() calls (the model holds the incumbent in between)
+            self._working: ActorState | None = None
+            # Separate mode: the matched set and the incumbent's cached episodes
             self._gate_seeds: list[int] | None = None
             self._incumbent_cache: MatchedEpisodes | None = None
-            # theta_k of the last decision (None until the first update): with gate_every > 1 it differs from
-            # the working actor between decisions
-            self._committed_actor: dict[str, Any] | None = None
         # Runtime only, never saved
+        self._acting: tuple[RecurrentEnsemblePolicy, RecurrentEnsemblePolicy] | None = None
         self._gate_pool: MatchedEnvPool | None = None
         self._callback_root: BaseCallback | None = None
         self._stop_requested = False
-        self._last_surrogate_gain = float("nan")
 
     def _adapt_gate_state_to_profile(self) -> None:
         """After a load with another profile: a window of the new length (most recent scores kept), and a fresh
@@ -239,12 +305,12 @@ class CORE(RiskAwareOnPolicyAlgorithm):
             self._incumbent_cache = None
 
     def _excluded_save_params(self) -> list[str]:
-        return [*super()._excluded_save_params(), "_gate_pool", "_callback_root"]
+        return [*super()._excluded_save_params(), "_acting", "_gate_pool", "_callback_root"]
 
     def _restore_committed_policy(self) -> None:
-        # An error during a gate evaluation leaves the candidate loaded: the incumbent theta_k is what stays
-        if self._committed_actor is not None:
-            self.load_actor_state(self._committed_actor)
+        # An error in the middle of learn() leaves a working copy or a candidate loaded: theta_k is what stays
+        if self._incumbent is not None:
+            self.load_actor_state(self._incumbent)
 
     def _init_callback(self, callback: MaybeCallback, progress_bar: bool = False) -> BaseCallback:
         root = super()._init_callback(callback, progress_bar)
@@ -252,10 +318,123 @@ class CORE(RiskAwareOnPolicyAlgorithm):
         self._stop_requested = False
         return root
 
+    @property
+    def _paired(self) -> bool:
+        return self.gate and self.gate_mode == "paired"
+
+    # ------------------------------------------------------------------ step 1: the (paired) rollout
     def collect_rollouts(self, env: VecEnv, callback: BaseCallback, rollout_buffer: Any, n_rollout_steps: int) -> bool:
         if self._stop_requested:
             return False
         return super().collect_rollouts(env, callback, rollout_buffer, n_rollout_steps)
+
+    def _matched_pairs(self, n_envs: int) -> MatchedPairs:
+        if self._pairs is None or self._pairs.n_envs != n_envs:
+            seed = 0 if self.seed is None else int(self.seed)
+            self._pairs = MatchedPairs(n_envs, self.n_steps, horizon=self.gate_horizon, seed=seed)
+        return self._pairs
+
+    def _on_rollout_start(self, env: VecEnv) -> None:
+        """Paired gate: after a new candidate (or when every pair slot is done), all envs restart together, each
+        pair with one seed and one action-noise stream. The episodes this cuts are training data as any other
+        (the rollout before ended on a bootstrapped value)."""
+        if self._incumbent is None:
+            self._incumbent = self.actor_state()
+        if not self._paired:
+            return
+        pairs = self._matched_pairs(env.num_envs)
+        pairs.begin_rollout()
+        if pairs.reset_pending:
+            self._last_obs = self._matched_reset(env, pairs)
+            self._last_episode_starts = np.ones(env.num_envs, dtype=bool)
+        elif self._noise_rngs is None or len(self._noise_rngs) != env.num_envs:
+            self._noise_rngs = [np.random.default_rng(pairs.noise_seed(i)) for i in range(env.num_envs)]
+        self._acting = self._acting_policies()
+
+    def _matched_reset(self, env: VecEnv, pairs: MatchedPairs) -> Any:
+        """Reset all envs, each pair with one seed and one action-noise stream; returns the first observations."""
+        seeds = pairs.matched_reset()
+        obs = _reset_with_seeds(env, seeds)
+        self._noise_rngs = [np.random.default_rng(pairs.noise_seed(s)) for s in seeds]
+        self.matched_resets += 1
+        pairs.record_first_observations(self._raw_obs(obs))
+        return obs
+
+    def _acting_policies(self) -> tuple[RecurrentEnsemblePolicy, RecurrentEnsemblePolicy]:
+        """Copies of the policy holding the incumbent's and the candidate's actor (the critic is not read)."""
+        acting = self._acting or (copy.deepcopy(self.policy), copy.deepcopy(self.policy))
+        assert self._incumbent is not None
+        for policy, state in zip(acting, (self._incumbent, self._candidate or self._incumbent), strict=True):
+            with th.no_grad():
+                for p, saved in zip(policy.actor_parameters(), state.params, strict=True):
+                    p.copy_(saved)
+            policy.set_training_mode(False)
+        return acting
+
+    def _act(
+        self, obs: th.Tensor | dict[str, th.Tensor], rnn_states: RNNStates, episode_starts: th.Tensor
+    ) -> tuple[th.Tensor, th.Tensor, th.Tensor, RNNStates]:
+        """Paired gate: each env acts with its side's actor, pair members with the same noise; the stored
+        log-probabilities are the acting policy's (the behaviour policy of each step)."""
+        if not self._paired or self._acting is None or self._incumbent is None:
+            if self._incumbent is None or not self.gate or self.gate_mode != "separate" or self.gate_every == 1:
+                return super()._act(obs, rnn_states, episode_starts)
+            # Separate mode with gate_every > 1: the rollouts come from the committed policy, not the working copy
+            self._acting = self._acting_policies()
+            return self._acting[0](obs, rnn_states, episode_starts)
+        assert self._pairs is not None and self._noise_rngs is not None
+        incumbent, candidate = self._acting
+        dist_k, state_k = incumbent.actor_step(obs, rnn_states.pi, episode_starts)
+        dist_c, state_c = candidate.actor_step(obs, rnn_states.pi, episode_starts)
+        latent, vf_state = self.policy.critic_step(obs, rnn_states.vf, episode_starts)
+        values = self.policy.value_from_latent(latent)
+        draw = "random" if self._discrete else "standard_normal"
+        noise = np.stack([getattr(rng, draw)(self._noise_size) for rng in self._noise_rngs])
+        noise_t = th.as_tensor(noise, dtype=th.float32, device=self.device)
+        actions_k, actions_c = sample_with_noise(dist_k, noise_t), sample_with_noise(dist_c, noise_t)
+        is_candidate = th.as_tensor(self._pairs.roles == CANDIDATE, device=self.device)
+        actions = th.where(is_candidate.view(-1, *([1] * (actions_k.dim() - 1))), actions_c, actions_k)
+        log_probs = th.where(is_candidate, dist_c.log_prob(actions), dist_k.log_prob(actions))
+        pi_state = tuple(th.where(is_candidate.view(1, -1, 1), c, k) for c, k in zip(state_c, state_k, strict=True))
+        actions = actions.reshape((-1, *(self.action_space.shape or ())))
+        return actions, values, log_probs, RNNStates(pi_state, vf_state)
+
+    @property
+    def _discrete(self) -> bool:
+        return isinstance(self.action_space, gym.spaces.Discrete)
+
+    @property
+    def _noise_size(self) -> int:
+        """Noise per env and step: uniforms for the Gumbel-max draw (Discrete), normals per action dimension."""
+        space = self.action_space
+        return int(space.n) if isinstance(space, gym.spaces.Discrete) else int(np.prod(space.shape or ()))
+
+    def _on_env_step(
+        self, env: VecEnv, pos: int, new_obs: Any, rewards: np.ndarray, dones: np.ndarray, new_states: RNNStates
+    ) -> Any:
+        """Paired gate: account the step of every scored episode (raw rewards). Once every pair slot is done, all
+        envs restart together at once (the episodes this cuts are bootstrapped with the critic); with one env,
+        each episode of a pair starts from its seed."""
+        if not self._paired or self._pairs is None:
+            return new_obs
+        pairs = self._pairs
+        vec_normalize = self.get_vec_normalize_env()
+        raw_rewards = vec_normalize.get_original_reward() if vec_normalize is not None else rewards
+        reseed = pairs.step(pos, raw_rewards, dones)
+        if reseed is not None:
+            new_obs = _reset_with_seeds(env, [reseed])
+            self._noise_rngs = [np.random.default_rng(pairs.noise_seed(reseed))]
+            pairs.record_first_observations(self._raw_obs(new_obs))
+        elif pairs.reset_pending and self._candidate is not None and pos + 1 < self.n_steps:
+            # The next window of pairs for the same candidate starts now rather than at the next rollout
+            self._bootstrap_cut_episodes(new_obs, rewards, ~np.asarray(dones, dtype=bool), new_states)
+            dones[:] = True
+            new_obs = self._matched_reset(env, pairs)
+        return new_obs
+
+    def _raw_obs(self, obs: Any) -> Any:
+        vec_normalize = self.get_vec_normalize_env()
+        return vec_normalize.get_original_obs() if vec_normalize is not None else obs
 
     # ------------------------------------------------------------------ the iteration
     def train(self) -> None:
@@ -264,48 +443,61 @@ class CORE(RiskAwareOnPolicyAlgorithm):
         self._update_learning_rates(self.pivot_scale)
         epsilon = self.target_kl * self.pivot_scale
         clip_range = self.clip_range(self._current_progress_remaining)  # type: ignore[operator]
-        if self._committed_actor is None:
-            self._committed_actor = self.actor_state()
-
-        def candidate_update(theta_k: dict) -> dict[str, float]:
-            # Eq. 1 and Eq. 2: risk-aware advantages; the ensemble critic keeps learning whatever the gate decides
-            logs, u_rollout = self._critic_phase()
-            # Eq. 3: candidate = argmax surrogate - beta U, then backtrack into KL(pi* || pi_k) <= epsilon
-            reference = self._distribution_params()
-            beta = self.uncertainty_coef if self.robust else 0.0
-            logs.update(self._clipped_surrogate_update(clip_range, beta, early_stop_kl=epsilon))
-            kl, backtracks, gain = self._enforce_trust_region(theta_k, reference, epsilon)
-            logs.update({"train/kl_to_incumbent": kl, "train/trust_region_backtracks": float(backtracks)})
-            logs["gate/surrogate_gain_per_step"] = gain
-            logs["gate/u_rollout"] = u_rollout
-            return logs
-
-        logs, nonfinite = self._guarded_update(candidate_update)
-        kl = logs.get("train/kl_to_incumbent", 0.0)
-        backtracks = int(logs.get("train/trust_region_backtracks", 0))
-        u_rollout = logs.get("gate/u_rollout", float("nan"))
-        self._last_surrogate_gain = logs.get("gate/surrogate_gain_per_step", float("nan"))
-        logs["train/trust_region_epsilon"] = epsilon
-        for key, value in logs.items():
-            self.logger.record(key, value)
-        self._n_updates += self.n_epochs
-        self.logger.record("train/n_updates", self._n_updates, exclude="tensorboard")
+        if self._incumbent is None:
+            self._incumbent = self.actor_state()
+        self.gate_iteration += 1
         self.logger.record("train/clip_range", clip_range)
 
-        # Eqs. 6-9: the gate, every gate_every iterations (always right away after a non-finite update)
-        self.gate_iteration += 1
-        if nonfinite:
-            self._decide_without_gate("rollback", "nonfinite", u_rollout, kl, epsilon, backtracks)
-        elif not self.gate:
-            self._decide_without_gate("promote", "no_gate", u_rollout, kl, epsilon, backtracks)
+        # Eqs. 1-2: risk-aware advantages, value function and ensemble fit, per-step uncertainty. The critic keeps
+        # learning whatever the gate decides
+        critic = self._guarded_update(lambda _: self._critic_phase())
+        if critic is None:
+            self._decide_without_gate("rollback", "nonfinite", float("nan"), None)
+            return
+        critic.record(self.logger)
+
+        # Eqs. 6-9, paired gate: the candidate against the incumbent on the pairs it has completed, before the
+        # working actor moves on (a rollback restarts it from theta_k)
+        judged = self._paired and self._candidate is not None and self._judge_pairs(critic)
+
+        # Eq. 3: the working actor's step, backtracked into KL(pi_after || pi_before) <= epsilon
+        step = self._guarded_update(lambda before: self._candidate_step(before, clip_range, epsilon))
+        if step is None:
+            self._decide_without_gate("rollback", "nonfinite", critic.u_rollout, None)
+            return
+        step.record(self.logger)
+        self._n_updates += self.n_epochs
+        self.logger.record("train/n_updates", self._n_updates, exclude="tensorboard")
+
+        if not self.gate:
+            self._decide_without_gate("promote", "no_gate", critic.u_rollout, step)
+        elif self._paired:
+            if judged or self._candidate is None:
+                # The working actor becomes the next candidate; its pairs start with the next rollout
+                self._candidate = self.actor_state()
+                self._candidate_gain = step.surrogate_gain
+                self._matched_pairs(self.n_envs).restart()
         elif self.gate_iteration % self.gate_every == 0:
-            self._gate_decision(u_rollout, kl, epsilon, backtracks)
+            self._separate_gate_decision(critic, step)
+
+    def _candidate_step(self, before: ActorState, clip_range: float, epsilon: float) -> CandidateStep:
+        """Eq. 3: clipped-surrogate epochs of the CVaR objective minus beta U, then the hard KL bound."""
+        # Other policies acted in the rollout (paired gate, or the committed one while a working copy learns):
+        # the update's proximal policy is the actor it starts from
+        other_actors = self.gate and (self._paired or self.gate_every > 1)
+        reference = self._distribution_params(store_proximal=other_actors)
+        beta = self.uncertainty_coef if self.robust else 0.0
+        # No minibatch early stop (SB3's target_kl rule): the backtracking below bounds the full-batch KL exactly,
+        # and a noisy minibatch estimate stopped the epochs long before the bound (measured on the pendulum lane)
+        logs = self._clipped_surrogate_update(clip_range, beta, early_stop_kl=None)
+        kl, backtracks, gain = self._enforce_trust_region(before, reference, epsilon)
+        return CandidateStep(kl=kl, epsilon=epsilon, backtracks=backtracks, surrogate_gain=gain, logs=logs)
 
     def _enforce_trust_region(
-        self, theta_k: dict[str, Any], reference: list[th.Tensor], epsilon: float
+        self, before: ActorState, reference: list[th.Tensor], epsilon: float
     ) -> tuple[float, int, float]:
-        """Backtrack theta = theta_k + s (theta* - theta_k), s = 1, 1/2, 1/4, ..., until the measured mean
-        KL(pi_theta || pi_theta_k) on the whole batch is <= epsilon; s = 0 (theta_k itself) as the last resort.
+        """Backtrack theta = theta_0 + s (theta* - theta_0), s = 1, 1/2, 1/4, ..., until the measured mean
+        KL(pi_theta || pi_theta_0) on the whole batch is <= epsilon; s = 0 (theta_0 itself) as the last resort.
 
         :return: the KL, the number of backtracks and the surrogate gain per step of the accepted actor
         """
@@ -317,10 +509,10 @@ class CORE(RiskAwareOnPolicyAlgorithm):
         while kl > epsilon and backtracks < self.max_backtracks:
             backtracks += 1
             step *= 0.5
-            self._interpolate(theta_k["params"], candidate, step)
+            self._interpolate(before.params, candidate, step)
             kl, gain = self._rollout_kl(reference)
         if kl > epsilon:
-            self._interpolate(theta_k["params"], candidate, 0.0)
+            self._interpolate(before.params, candidate, 0.0)
             kl, gain = self._rollout_kl(reference)
             backtracks += 1
         return kl, backtracks, gain
@@ -330,7 +522,75 @@ class CORE(RiskAwareOnPolicyAlgorithm):
             for p, a, b in zip(self.policy.actor_parameters(), start, end, strict=True):
                 p.copy_(a + step * (b - a))
 
-    # ------------------------------------------------------------------ the gate
+    # ------------------------------------------------------------------ the paired gate (Eqs. 6-9)
+    def _judge_pairs(self, critic: CriticFit) -> bool:
+        """Decide on the candidate once it has ``n_seeds`` complete pairs.
+
+        :return: whether a decision was taken (then a new candidate follows this iteration's update)
+        """
+        assert self._pairs is not None and self._candidate is not None and self._incumbent is not None
+        self._pairs.add_uncertainty(self.rollout_buffer.uncertainty)
+        self.logger.record("gate/pairs_complete", self._pairs.n_complete)
+        if self._pairs.n_complete < self.gate_profile.n_seeds:
+            return False
+        pairs = self._pairs.take()
+        scale = self._score_scale_value()
+        scores = gate_math.evaluate_gate(
+            pairs.candidate_returns / scale,
+            pairs.incumbent_returns / scale,
+            float(np.mean(pairs.candidate_uncertainty)),
+            float(np.mean(pairs.incumbent_uncertainty)),
+            self.gate_window,
+            self.gate_profile,
+        )
+        if gate_math.has_evidence(pairs.candidate_returns - pairs.incumbent_returns):
+            decision, reason = scores.decision.value, "gate"
+            self.gate_window.push(scores.observed_score)
+        else:
+            # Every pair tied: nothing says the candidate is worse, nor better. The incumbent stays, nothing is
+            # pivoted, and the working actor, which kept learning, is the next candidate
+            decision, reason = "monitor", "no_evidence"
+
+        # Algorithm 1's invariants: only promote commits theta*; monitor and rollback keep theta_k
+        if decision == "promote":
+            self._incumbent = self._candidate
+            self.pivot_scale = min(1.0, self.pivot_scale * self.pivot_relax)
+        elif decision == "rollback":
+            # The working actor (and its optimiser) restart from theta_k
+            self.load_actor_state(self._incumbent)
+            self._pivot_after_rollback()
+        elif self.monitor_mode == "blend":
+            self._incumbent = self._blend(self._incumbent, self._candidate)
+        self.gate_counts[decision] += 1
+        lengths = float(np.mean(pairs.candidate_lengths))
+        self._emit(
+            self._make_record(
+                decision,
+                reason,
+                scores,
+                candidate_returns=pairs.candidate_returns,
+                incumbent_returns=pairs.incumbent_returns,
+                u_candidate=float(np.mean(pairs.candidate_uncertainty)),
+                u_incumbent=float(np.mean(pairs.incumbent_uncertainty)),
+                scale=scale,
+                u_rollout=critic.u_rollout,
+                step=None,
+                surrogate_gain=self._candidate_gain * lengths / scale,
+                gate_steps=0,
+                seeds=pairs.seeds,
+                unmatched=pairs.unmatched,
+            )
+        )
+        if pairs.unmatched:
+            self.logger.record("gate/unmatched_pairs", pairs.unmatched)
+        return True
+
+    def _blend(self, incumbent: ActorState, candidate: ActorState) -> ActorState:
+        """The ``blend`` monitor mode: theta_k + blend_coef (theta* - theta_k), with the incumbent's optimiser."""
+        params = [k + self.blend_coef * (c - k) for k, c in zip(incumbent.params, candidate.params, strict=True)]
+        return ActorState(params=params, optimizer=incumbent.optimizer)
+
+    # ------------------------------------------------------------------ the separate gate (gate_mode="separate")
     def _gate_factory(self) -> Callable[[], gym.Env]:
         spec: Any = self.gate_env
         if callable(spec) and not isinstance(spec, str):
@@ -346,8 +606,8 @@ class CORE(RiskAwareOnPolicyAlgorithm):
                 kwargs = {**train_spec.kwargs, "max_episode_steps": train_spec.max_episode_steps, **kwargs}
         if spec is None:
             raise ValueError(
-                "CORE's gate needs environments it can reset with matched seeds: pass gate_env (an env id or a "
-                "factory) when the training env was not made from a registered id"
+                "CORE's separate gate needs environments it can reset with matched seeds: pass gate_env (an env id "
+                "or a factory) when the training env was not made from a registered id, or use gate_mode='paired'"
             )
         return lambda: gym.make(spec, **kwargs)
 
@@ -376,26 +636,20 @@ class CORE(RiskAwareOnPolicyAlgorithm):
             self._gate_pool = MatchedEnvPool(self._gate_factory())
         return self._gate_pool.get(n)
 
-    def _matched(self, seeds: list[int]) -> MatchedEpisodes:
+    def _matched(self, seeds: list[int], noise_seed: int) -> MatchedEpisodes:
         envs = self._gate_envs(len(seeds))
-        if self.gate_deterministic:
-            noise_seed = 0
-        else:
-            # One noise stream per decision, shared by both sides (they are evaluated back to back)
-            noise_seed = self._decision_noise_seed
-        episodes = run_matched_episodes(
+        return run_matched_episodes(
             self.policy,
             envs,
             seeds,
             deterministic=self.gate_deterministic,
             horizon=self.gate_horizon,
-            noise_seed=noise_seed,
+            noise_seed=0 if self.gate_deterministic else noise_seed,
             obs_normalizer=self._obs_normalizer(),
             uncertainty_clip=self.uncertainty_clip,
             record_trajectories=self._cache_incumbent,
             uncertainty="offline",
         )
-        return episodes
 
     def _score_scale_value(self) -> float:
         if self.score_scale != "auto":
@@ -404,18 +658,19 @@ class CORE(RiskAwareOnPolicyAlgorithm):
         scale = float(np.std(returns)) if len(returns) >= 2 else 0.0
         return scale if scale > 1e-8 else 1.0
 
-    def _gate_decision(self, u_rollout: float, kl: float, epsilon: float, backtracks: int) -> None:
-        """Evaluate incumbent and candidate on one matched seed set and act on Eqs. 6-9."""
-        assert self._committed_actor is not None
+    def _separate_gate_decision(self, critic: CriticFit, step: CandidateStep) -> None:
+        """Evaluate incumbent and candidate on extra matched episodes and act on Eqs. 6-9."""
+        assert self._incumbent is not None
         seeds = self._draw_seeds()
-        self._decision_noise_seed = int(self.gate_rng.integers(0, 2**31 - 1))
+        # One noise stream per decision, shared by both sides (they are evaluated back to back)
+        noise_seed = int(self.gate_rng.integers(0, 2**31 - 1))
         candidate_state = self.actor_state()
         gate_steps = 0
         # The incumbent's side, both sides measured under the same critic snapshot phi_k
         incumbent = self._incumbent_cache
         if incumbent is None:
-            self.load_actor_state(self._committed_actor)
-            incumbent = self._matched(seeds)
+            self.load_actor_state(self._incumbent)
+            incumbent = self._matched(seeds, noise_seed)
             gate_steps += incumbent.env_steps
             self.load_actor_state(candidate_state)
         else:
@@ -423,80 +678,73 @@ class CORE(RiskAwareOnPolicyAlgorithm):
             incumbent = dataclasses.replace(
                 incumbent, uncertainty=trajectory_uncertainty(self.policy, incumbent, self.uncertainty_clip)
             )
-        candidate = self._matched(seeds)
+        candidate = self._matched(seeds, noise_seed)
         gate_steps += candidate.env_steps
 
         scale = self._score_scale_value()
+        u_candidate, u_incumbent = float(np.mean(candidate.uncertainty)), float(np.mean(incumbent.uncertainty))
         scores = gate_math.evaluate_gate(
             candidate.returns / scale,
             incumbent.returns / scale,
-            float(np.mean(candidate.uncertainty)) if np.isfinite(candidate.uncertainty).all() else 0.0,
-            float(np.mean(incumbent.uncertainty)) if np.isfinite(incumbent.uncertainty).all() else 0.0,
+            u_candidate,
+            u_incumbent,
             self.gate_window,
             self.gate_profile,
         )
-        self.gate_window.push(scores.observed_score)
-        decision = scores.decision.value
+        if gate_math.has_evidence(candidate.returns - incumbent.returns):
+            decision, reason = scores.decision.value, "gate"
+            self.gate_window.push(scores.observed_score)
+        else:
+            decision, reason = "monitor", "no_evidence"
 
         # Algorithm 1's invariants: only promote commits theta*; monitor / rollback keep theta_k
         if decision == "promote":
-            self._committed_actor = candidate_state
+            self._incumbent = candidate_state
             # A new incumbent: a fresh matched set next time (whatever gate_seed_refresh says)
             self._gate_seeds = None
             self._incumbent_cache = None
             self.pivot_scale = min(1.0, self.pivot_scale * self.pivot_relax)
         elif decision == "monitor" and self.monitor_mode == "blend":
-            self.load_actor_state(self._committed_actor)
-            self._interpolate(self._committed_actor["params"], candidate_state["params"], self.blend_coef)
-            self._committed_actor = self.actor_state()
+            self._incumbent = self._blend(self._incumbent, candidate_state)
+            self.load_actor_state(self._incumbent)
             self._incumbent_cache = None
         else:
-            self.load_actor_state(self._committed_actor)
+            self.load_actor_state(self._incumbent)
             self._incumbent_cache = incumbent if self._cache_incumbent else None
             if decision == "rollback":
                 self._pivot_after_rollback()
 
         self._account_gate_steps(gate_steps)
         self.gate_counts[decision] += 1
-        record = self._make_record(
-            decision,
-            "gate",
-            scores.as_dict(),
-            candidate,
-            incumbent,
-            scale,
-            u_rollout,
-            kl,
-            epsilon,
-            backtracks,
-            gate_steps,
-            seeds,
+        self._emit(
+            self._make_record(
+                decision,
+                reason,
+                scores,
+                candidate_returns=candidate.returns,
+                incumbent_returns=incumbent.returns,
+                u_candidate=u_candidate,
+                u_incumbent=u_incumbent,
+                scale=scale,
+                u_rollout=critic.u_rollout,
+                step=step,
+                surrogate_gain=step.surrogate_gain * float(np.mean(candidate.lengths)) / scale,
+                gate_steps=gate_steps,
+                seeds=seeds,
+            )
         )
-        self._emit(record)
 
-    def _decide_without_gate(
-        self, decision: str, reason: str, u_rollout: float, kl: float, epsilon: float, backtracks: int
-    ) -> None:
+    # ------------------------------------------------------------------ decisions without a gate
+    def _decide_without_gate(self, decision: str, reason: str, u_rollout: float, step: CandidateStep | None) -> None:
+        """No gate (every update commits), or a non-finite update (rolled back to theta_k)."""
         if decision == "promote":
-            self._committed_actor = self.actor_state()
+            self._incumbent = self.actor_state()
         else:
-            assert self._committed_actor is not None
-            self.load_actor_state(self._committed_actor)
+            assert self._incumbent is not None
+            self.load_actor_state(self._incumbent)
             self._pivot_after_rollback()
         self.gate_counts[decision] += 1
-        nan = float("nan")
-        scores = dict(
-            base_score=nan,
-            total_penalty=nan,
-            observed_score=nan,
-            one_sided_score=nan,
-            standard_error=nan,
-            tau_yellow=nan,
-            tau_green=nan,
-            n_pairs=0,
-        )
-        record = self._make_record(decision, reason, scores, None, None, nan, u_rollout, kl, epsilon, backtracks, 0, [])
-        self._emit(record)
+        self._emit(self._make_record(decision, reason, None, u_rollout=u_rollout, step=step))
 
     def _pivot_after_rollback(self) -> None:
         """The bounded pivot of Algorithm 1's rollback branch: a smaller step and trust region next time."""
@@ -511,44 +759,39 @@ class CORE(RiskAwareOnPolicyAlgorithm):
         self,
         decision: str,
         reason: str,
-        scores: dict[str, Any],
-        candidate: MatchedEpisodes | None,
-        incumbent: MatchedEpisodes | None,
-        scale: float,
-        u_rollout: float,
-        kl: float,
-        epsilon: float,
-        backtracks: int,
-        gate_steps: int,
-        seeds: list[int],
+        scores: gate_math.GateScores | None,
+        candidate_returns: np.ndarray | None = None,
+        incumbent_returns: np.ndarray | None = None,
+        u_candidate: float = float("nan"),
+        u_incumbent: float = float("nan"),
+        scale: float = float("nan"),
+        u_rollout: float = float("nan"),
+        step: CandidateStep | None = None,
+        surrogate_gain: float = float("nan"),
+        gate_steps: int = 0,
+        seeds: list[int] | None = None,
+        unmatched: int = 0,
     ) -> GateRecord:
         nan = float("nan")
+        score_values: dict[str, Any] = {f: nan if scores is None else getattr(scores, f) for f in SCORE_FIELDS}
+        score_values["n_pairs"] = 0 if scores is None else int(scores.n_pairs)
         train_steps = self.num_timesteps - (self.total_gate_env_steps if self.gate_counts_budget else 0)
         return GateRecord(
             iteration=self.gate_iteration,
             timesteps=int(self.num_timesteps),
             decision=decision,
             reason=reason,
-            base_score=float(scores["base_score"]),
-            total_penalty=float(scores["total_penalty"]),
-            observed_score=float(scores["observed_score"]),
-            one_sided_score=float(scores["one_sided_score"]),
-            standard_error=float(scores["standard_error"]),
-            tau_yellow=float(scores["tau_yellow"]),
-            tau_green=float(scores["tau_green"]),
-            n_pairs=int(scores["n_pairs"]),
-            u_candidate=float(np.mean(candidate.uncertainty)) if candidate is not None else nan,
-            u_incumbent=float(np.mean(incumbent.uncertainty)) if incumbent is not None else nan,
+            **score_values,
+            u_candidate=u_candidate,
+            u_incumbent=u_incumbent,
             u_rollout=u_rollout,
-            candidate_mean_return=float(np.mean(candidate.returns)) if candidate is not None else nan,
-            incumbent_mean_return=float(np.mean(incumbent.returns)) if incumbent is not None else nan,
+            candidate_mean_return=float(np.mean(candidate_returns)) if candidate_returns is not None else nan,
+            incumbent_mean_return=float(np.mean(incumbent_returns)) if incumbent_returns is not None else nan,
             score_scale=scale,
-            kl=kl,
-            surrogate_gain=(
-                self._last_surrogate_gain * float(np.mean(candidate.lengths)) / scale if candidate is not None else nan
-            ),
-            kl_bound=epsilon,
-            backtracks=backtracks,
+            kl=step.kl if step is not None else nan,
+            surrogate_gain=surrogate_gain,
+            kl_bound=step.epsilon if step is not None else self.target_kl * self.pivot_scale,
+            backtracks=step.backtracks if step is not None else 0,
             pivot_scale=self.pivot_scale,
             gate_env_steps=gate_steps,
             total_gate_env_steps=self.total_gate_env_steps,
@@ -557,25 +800,15 @@ class CORE(RiskAwareOnPolicyAlgorithm):
             monitors=self.gate_counts["monitor"],
             rollbacks=self.gate_counts["rollback"],
             profile=self.gate_profile.name,
-            seeds=list(seeds),
+            seeds=list(seeds or []),
+            mode=self.gate_mode if self.gate else "no_gate",
+            unmatched_pairs=unmatched,
         )
 
     def _emit(self, record: GateRecord) -> None:
         """Log under ``gate/...`` and hand the record to every callback with an ``on_gate_decision`` hook."""
         total = max(1, sum(self.gate_counts.values()))
-        for key in (
-            "base_score",
-            "total_penalty",
-            "observed_score",
-            "one_sided_score",
-            "standard_error",
-            "tau_yellow",
-            "tau_green",
-            "u_candidate",
-            "u_incumbent",
-            "score_scale",
-            "pivot_scale",
-        ):
+        for key in (*SCORE_FIELDS, "u_candidate", "u_incumbent", "score_scale", "pivot_scale"):
             self.logger.record(f"gate/{key}", getattr(record, key))
         self.logger.record("gate/decision", {"promote": 1, "monitor": 0, "rollback": -1}[record.decision])
         self.logger.record("gate/promotions", record.promotions)
@@ -586,6 +819,7 @@ class CORE(RiskAwareOnPolicyAlgorithm):
         self.logger.record("gate/env_steps", record.gate_env_steps)
         self.logger.record("gate/total_env_steps", record.total_gate_env_steps)
         self.logger.record("gate/train_env_steps", record.train_env_steps)
+        self.logger.record("gate/matched_resets", self.matched_resets)
         for hook in _gate_hooks(self._callback_root):
             if hook.on_gate_decision(record) is False:
                 self._stop_requested = True
@@ -605,6 +839,10 @@ class CORE(RiskAwareOnPolicyAlgorithm):
         reset_num_timesteps: bool = True,
         progress_bar: bool = False,
     ) -> SelfCORE:
+        if self._working is not None:
+            # Continue the working actor of the last learn() (the model held the incumbent in between)
+            self.load_actor_state(self._working)
+            self._working = None
         try:
             return super().learn(
                 total_timesteps=total_timesteps,
@@ -615,9 +853,10 @@ class CORE(RiskAwareOnPolicyAlgorithm):
                 progress_bar=progress_bar,
             )
         finally:
-            if self._committed_actor is not None and self.gate_every > 1:
+            if self._incumbent is not None and self.gate:
                 # Training ends on the committed policy, never on an unjudged working copy
-                self.load_actor_state(self._committed_actor)
+                self._working = self.actor_state()
+                self.load_actor_state(self._incumbent)
             if log_interval is not None and self.logger.name_to_value:
                 # SB3 writes an iteration's train/ and gate/ records at the next iteration: flush the last one
                 self.logger.dump(step=self.num_timesteps)
@@ -626,6 +865,22 @@ class CORE(RiskAwareOnPolicyAlgorithm):
         if self._gate_pool is not None:
             self._gate_pool.close()
             self._gate_pool = None
+
+
+def _reset_with_seeds(env: VecEnv, seeds: list[int]) -> Any:
+    """Reset every env of ``env`` (through its wrappers, VecNormalize included), env ``i`` with ``seeds[i]``.
+
+    SB3's ``VecEnv.seed(s)`` gives env ``i`` the seed ``s + i``; pairs need equal seeds, so the seeds the next
+    ``reset()`` passes on are set directly.
+    """
+    base = _base_vec_env(env)
+    if not hasattr(base, "_seeds"):
+        raise ValueError(
+            f"CORE's paired gate resets the training envs with chosen seeds; {type(base).__name__} has no per-env "
+            "seeds (SB3's DummyVecEnv and SubprocVecEnv do). Use gate_mode='separate' for this env"
+        )
+    base._seeds = [int(s) for s in seeds]
+    return env.reset()
 
 
 def _gate_hooks(callback: BaseCallback | None) -> Iterator[Any]:

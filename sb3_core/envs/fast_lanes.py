@@ -47,7 +47,7 @@ class RemoveVelocityWrapper(gym.ObservationWrapper):
     """Keep only some dimensions of a ``Box`` observation (by default: drop the velocities).
 
     Unlike a masking wrapper that zeroes the velocities, the velocity dimensions are removed from the
-    observation and its space.
+    observation and its space. Observations are clipped to the space's bounds.
 
     :param env: The environment.
     :param keep: Indices of the observation dimensions to keep. None infers the position dimensions for
@@ -72,7 +72,11 @@ class RemoveVelocityWrapper(gym.ObservationWrapper):
         self.observation_space = spaces.Box(low=space.low[indices], high=space.high[indices], dtype=space.dtype)
 
     def observation(self, observation: np.ndarray) -> np.ndarray:
-        return observation[self.keep]
+        # Clipped to the declared bounds: with randomised physics (a short, light pole) the last step of a
+        # CartPole episode can overshoot them; nominal dynamics never reach them
+        space = self.observation_space
+        assert isinstance(space, spaces.Box)
+        return np.clip(observation[self.keep], space.low, space.high).astype(space.dtype, copy=False)
 
 
 def make_fast_lane(

@@ -662,7 +662,8 @@ def write_result(results_dir: str | os.PathLike[str], record: dict[str, Any]) ->
     record = dict(record)
     lines = record.pop("_gate_log_lines", None)
     if lines is not None and record.get("gate_log"):
-        atomic_write_text(os.path.join(os.fspath(results_dir), record["gate_log"]), "\n".join(lines) + "\n")
+        log_path = os.path.join(os.fspath(results_dir), record["gate_log"])
+        atomic_write_text(log_path, "".join(f"{line}\n" for line in lines))
     path = result_path(results_dir, record["run_id"])
     atomic_write_text(path, json.dumps(_json_safe(record), indent=1))
     # The result is final: the run's checkpoints are not needed any more

@@ -8,7 +8,7 @@ import torch as th
 from stable_baselines3.common.type_aliases import GymEnv, MaybeCallback, Schedule
 from stable_baselines3.common.utils import FloatSchedule
 
-from sb3_core.common.base import RiskAwareOnPolicyAlgorithm, _require
+from sb3_core.common.base import ActorState, RiskAwareOnPolicyAlgorithm, _require
 from sb3_core.common.policies import RecurrentEnsemblePolicy
 
 SelfPPOCVaR = TypeVar("SelfPPOCVaR", bound="PPOCVaR")
@@ -28,7 +28,7 @@ class PPOCVaR(RiskAwareOnPolicyAlgorithm):
     :param env: the environment to learn from (if registered in Gym, can be str)
     :param learning_rate: learning rate of actor and critic, a float or a schedule of the remaining progress
     :param n_steps: steps per environment per rollout (a multiple of ``chunk_len``)
-    :param batch_size: minibatch size in steps (a multiple of ``chunk_len``)
+    :param batch_size: minibatch size in steps (whole sequences of at most ``chunk_len`` steps)
     :param n_epochs: epochs over the rollout for actor and critic
     :param gamma: discount factor
     :param gae_lambda: GAE lambda
@@ -36,11 +36,14 @@ class PPOCVaR(RiskAwareOnPolicyAlgorithm):
     :param ent_coef: entropy coefficient
     :param vf_coef: value-loss coefficient
     :param max_grad_norm: gradient clipping norm
+    :param use_sde: generalized state-dependent exploration (gSDE) instead of action noise (Box actions)
+    :param sde_sample_freq: draw a new gSDE noise matrix every n steps (-1: only at the start of each rollout)
     :param target_kl: stop the epochs of an update early once the approximate minibatch KL exceeds
         ``1.5 * target_kl`` (SB3's PPO rule); None disables early stopping
     :param chunk_len: truncated-BPTT length (the paper's 8-step history)
     :param cvar_alpha: tail level alpha of CVaR_alpha (Eq. 1), in (0, 1]
     :param cvar_lambda: weight lambda >= 0 of the CVaR term (Eq. 1); 0 is plain (mean-objective) PPO
+    :param cvar_estimator: the CVaR policy-gradient estimator, ``"tail_advantage"`` or ``"tamar"`` (see the base class)
     :param robust: False switches the CVaR term off (lambda = 0)
     :param ensemble_coef: weight of the ensemble regression loss in the critic loss
     :param bootstrap: ``"poisson"`` or ``"bernoulli"`` masks per transition per head
@@ -73,10 +76,13 @@ class PPOCVaR(RiskAwareOnPolicyAlgorithm):
         ent_coef: float = 0.0,
         vf_coef: float = 0.5,
         max_grad_norm: float = 0.5,
+        use_sde: bool = False,
+        sde_sample_freq: int = -1,
         target_kl: float | None = None,
         chunk_len: int = 8,
         cvar_alpha: float = 0.4,
         cvar_lambda: float = 0.95,
+        cvar_estimator: str = "tail_advantage",
         robust: bool = True,
         ensemble_coef: float = 1.0,
         bootstrap: str = "poisson",
@@ -109,9 +115,12 @@ class PPOCVaR(RiskAwareOnPolicyAlgorithm):
             ent_coef=ent_coef,
             vf_coef=vf_coef,
             max_grad_norm=max_grad_norm,
+            use_sde=use_sde,
+            sde_sample_freq=sde_sample_freq,
             chunk_len=chunk_len,
             cvar_alpha=cvar_alpha,
             cvar_lambda=cvar_lambda,
+            cvar_estimator=cvar_estimator,
             # PPO-CVaR is risk-sensitive only: no uncertainty penalty
             uncertainty_coef=0.0,
             robust=robust,
@@ -141,16 +150,17 @@ class PPOCVaR(RiskAwareOnPolicyAlgorithm):
         self._update_learning_rates()
         clip_range = self.clip_range(self._current_progress_remaining)  # type: ignore[operator]
 
-        def update(_: dict) -> dict[str, float]:
-            logs, uncertainty = self._critic_phase()
+        def update(_: ActorState) -> None:
+            critic = self._critic_phase()
+            critic.record(self.logger)
             # The ensemble only feeds the diagnostics: no uncertainty penalty in PPO-CVaR
-            logs["train/uncertainty"] = uncertainty
-            logs.update(self._clipped_surrogate_update(clip_range, beta=0.0, early_stop_kl=self.target_kl))
-            return logs
+            self.logger.record("train/uncertainty", critic.u_rollout)
+            for key, value in self._clipped_surrogate_update(
+                clip_range, beta=0.0, early_stop_kl=self.target_kl
+            ).items():
+                self.logger.record(key, value)
 
-        logs, _ = self._guarded_update(update)
-        for key, value in logs.items():
-            self.logger.record(key, value)
+        self._guarded_update(update)
         self._n_updates += self.n_epochs
         self.logger.record("train/n_updates", self._n_updates, exclude="tensorboard")
         self.logger.record("train/clip_range", clip_range)

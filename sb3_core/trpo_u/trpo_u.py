@@ -7,50 +7,16 @@ from functools import partial
 from typing import Any, ClassVar, TypeVar
 
 import torch as th
-from sb3_contrib.common.recurrent.type_aliases import RNNStates
 from sb3_contrib.common.utils import conjugate_gradient_solver, flat_grad
 from stable_baselines3.common.type_aliases import GymEnv, MaybeCallback, Schedule
 from torch import nn
 
 from sb3_core.common import risk
-from sb3_core.common.base import RiskAwareOnPolicyAlgorithm, _require, _require_int
+from sb3_core.common.base import ActorState, RiskAwareOnPolicyAlgorithm, _require, _require_int
 from sb3_core.common.buffers import ChunkSamples
 from sb3_core.common.policies import RecurrentEnsemblePolicy
 
 SelfTRPOU = TypeVar("SelfTRPOU", bound="TRPOU")
-
-
-def every_kth_chunk(batch: ChunkSamples, factor: int) -> ChunkSamples:
-    """Keep chunks ``0, factor, 2 * factor, ...`` of a batch of chunks (whole sequences, with their states).
-
-    :param batch: chunks flattened chunk-major, as :meth:`~sb3_core.common.buffers.ChunkedRolloutBuffer.get_chunks`
-        yields them
-    :param factor: keep one chunk in ``factor``
-    :return: the sub-sampled batch
-    """
-    n_chunks, chunk_len = batch.episode_starts.shape
-    device = batch.episode_starts.device
-    chunks = th.arange(0, n_chunks, factor, device=device)
-    rows = (chunks[:, None] * chunk_len + th.arange(chunk_len, device=device)).flatten()
-    if isinstance(batch.observations, dict):
-        observations: Any = {key: value[rows] for key, value in batch.observations.items()}
-    else:
-        observations = batch.observations[rows]
-    return ChunkSamples(
-        observations=observations,
-        actions=batch.actions[rows],
-        old_values=batch.old_values[rows],
-        old_log_prob=batch.old_log_prob[rows],
-        advantages=batch.advantages[rows],
-        returns=batch.returns[rows],
-        uncertainty=batch.uncertainty[rows],
-        bootstrap_weights=batch.bootstrap_weights[:, rows],
-        rnn_states=RNNStates(
-            tuple(s[:, chunks] for s in batch.rnn_states.pi), tuple(s[:, chunks] for s in batch.rnn_states.vf)
-        ),
-        episode_starts=batch.episode_starts[chunks],
-        flat_index=batch.flat_index[rows],
-    )
 
 
 class TRPOU(RiskAwareOnPolicyAlgorithm):
@@ -90,9 +56,12 @@ class TRPOU(RiskAwareOnPolicyAlgorithm):
     :param uncertainty_coef: beta >= 0, the weight of the ensemble uncertainty penalty
     :param vf_coef: weight of the value loss in the critic loss
     :param max_grad_norm: gradient clipping norm of the critic updates
+    :param use_sde: generalized state-dependent exploration (gSDE) instead of action noise (Box actions)
+    :param sde_sample_freq: draw a new gSDE noise matrix every n steps (-1: only at the start of each rollout)
     :param chunk_len: truncated-BPTT length (the paper's 8-step history)
     :param cvar_alpha: tail level alpha of CVaR_alpha (Eq. 1), in (0, 1]
     :param cvar_lambda: weight lambda >= 0 of the CVaR term (Eq. 1); 0 (the default) is the mean objective
+    :param cvar_estimator: the CVaR policy-gradient estimator, ``"tail_advantage"`` or ``"tamar"`` (see the base class)
     :param robust: False switches off both the CVaR term and the uncertainty penalty
     :param ensemble_coef: weight of the ensemble regression loss in the critic loss
     :param bootstrap: ``"poisson"`` or ``"bernoulli"`` masks per transition per head
@@ -130,9 +99,12 @@ class TRPOU(RiskAwareOnPolicyAlgorithm):
         uncertainty_coef: float = 0.05,
         vf_coef: float = 0.5,
         max_grad_norm: float = 0.5,
+        use_sde: bool = False,
+        sde_sample_freq: int = -1,
         chunk_len: int = 8,
         cvar_alpha: float = 0.4,
         cvar_lambda: float = 0.0,
+        cvar_estimator: str = "tail_advantage",
         robust: bool = True,
         ensemble_coef: float = 1.0,
         bootstrap: str = "poisson",
@@ -176,9 +148,12 @@ class TRPOU(RiskAwareOnPolicyAlgorithm):
             ent_coef=0.0,  # TRPO has no entropy bonus
             vf_coef=vf_coef,
             max_grad_norm=max_grad_norm,
+            use_sde=use_sde,
+            sde_sample_freq=sde_sample_freq,
             chunk_len=chunk_len,
             cvar_alpha=cvar_alpha,
             cvar_lambda=cvar_lambda,
+            cvar_estimator=cvar_estimator,
             uncertainty_coef=uncertainty_coef,
             robust=robust,
             ensemble_coef=ensemble_coef,
@@ -210,37 +185,32 @@ class TRPOU(RiskAwareOnPolicyAlgorithm):
         self.policy.set_training_mode(True)
         self._update_learning_rates()
 
-        def update(_: dict) -> dict[str, float]:
-            logs, uncertainty = self._critic_phase()
-            logs["train/uncertainty"] = uncertainty
+        def update(_: ActorState) -> bool:
+            critic = self._critic_phase()
+            critic.record(self.logger)
+            self.logger.record("train/uncertainty", critic.u_rollout)
             beta = self.uncertainty_coef if self.robust else 0.0
-            logs.update(self._natural_gradient_step(beta))
-            return logs
+            for key, value in self._natural_gradient_step(beta).items():
+                self.logger.record(key, value)
+            return True
 
-        logs, nonfinite = self._guarded_update(update)
-        if nonfinite:
-            logs.update({"train/is_line_search_success": 0.0, "train/kl_divergence_loss": 0.0})
-        for key, value in logs.items():
-            self.logger.record(key, value)
-        if hasattr(self.policy, "log_std"):
-            self.logger.record("train/std", th.exp(self.policy.log_std).mean().item())
+        if self._guarded_update(update) is None:
+            self.logger.record("train/is_line_search_success", 0.0)
+            self.logger.record("train/kl_divergence_loss", 0.0)
         self._n_updates += 1
         self.logger.record("train/n_updates", self._n_updates, exclude="tensorboard")
 
     # ------------------------------------------------------------------ the actor step
     def _actor_batch(self) -> ChunkSamples:
         """The whole rollout as one batch of chunks (one chunk in ``sub_sampling_factor``)."""
-        batch = next(iter(self.rollout_buffer.get_chunks(self.chunk_len, None, shuffle=False)))
-        if self.sub_sampling_factor > 1:
-            batch = every_kth_chunk(batch, self.sub_sampling_factor)
-        return batch
+        return next(iter(self.rollout_buffer.get_sequences(None, shuffle=False, subsample=self.sub_sampling_factor)))
 
     def _surrogate(
         self, batch: ChunkSamples, actions: th.Tensor, advantages: th.Tensor, beta: float
     ) -> tuple[th.Tensor, th.Tensor, Any]:
         """:return: the surrogate L(theta), the uncertainty term mean(ratio * u) and the action distribution"""
-        distribution = self.policy.actor_distribution_chunks(
-            batch.observations, batch.rnn_states.pi, batch.episode_starts
+        distribution = self.policy.actor_distribution_sequences(
+            batch.observations, batch.rnn_states.pi, batch.sequence_mask
         )
         ratio = th.exp(distribution.log_prob(actions) - batch.old_log_prob)
         penalty = (ratio * batch.uncertainty).mean()

@@ -1,0 +1,83 @@
+"""Which part of CORE's learner costs learning speed? One factor at a time, CORE(gate=False) at RL-Zoo's tuned
+ppo_lstm settings (see ``learner_parity.py``), against the same reference runs.
+
+Each factor is a named set of CORE keyword arguments on top of the zoo's settings; the runs are scored as in
+``learner_parity.py`` (held-out matched seeds, deterministic) and cached in the same folder, so the RecurrentPPO
+reference runs are shared.
+
+    python benchmarks/learner_factors.py --lanes CartPoleNoVel PendulumNoVel --seeds 1 2 --factors chunk_len_8 tamar
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+from concurrent.futures import ProcessPoolExecutor, as_completed
+from typing import Any
+
+from learner_parity import LANES, VARIANTS, run_one, summary
+
+#: factor name -> (base method, CORE kwargs on top of the zoo's settings)
+FACTORS: dict[str, tuple[str, dict[str, Any]]] = {
+    "defaults": ("core_no_gate", {}),
+    "no_robust": ("core_no_gate_no_robust", {}),
+    "chunk_len_8": ("core_no_gate", {"chunk_len": 8}),
+    "chunk_len_32": ("core_no_gate", {"chunk_len": 32}),
+    "chunk_len_rollout": ("core_no_gate", {"chunk_len": "n_steps"}),
+    "tamar": ("core_no_gate", {"cvar_estimator": "tamar"}),
+    "no_cvar": ("core_no_gate", {"cvar_lambda": 0.0}),
+    "no_uncertainty_penalty": ("core_no_gate", {"uncertainty_coef": 0.0}),
+    "no_trust_region": ("core_no_gate", {"target_kl": 10.0}),
+    "target_kl_0.02": ("core_no_gate", {"target_kl": 0.02}),
+    "target_kl_0.05": ("core_no_gate", {"target_kl": 0.05}),
+    "target_kl_0.1": ("core_no_gate", {"target_kl": 0.1}),
+    "target_kl_0.2": ("core_no_gate", {"target_kl": 0.2}),
+    "kl_0.02_chunk_8": ("core_no_gate", {"target_kl": 0.02, "chunk_len": 8}),
+    "kl_0.05_chunk_8": ("core_no_gate", {"target_kl": 0.05, "chunk_len": 8}),
+    "kl_0.05_chunk_32": ("core_no_gate", {"target_kl": 0.05, "chunk_len": 32}),
+    "kl_0.05_chunk_rollout": ("core_no_gate", {"target_kl": 0.05, "chunk_len": "n_steps"}),
+    "kl_0.1_chunk_32": ("core_no_gate", {"target_kl": 0.1, "chunk_len": 32}),
+    "kl_10_chunk_32": ("core_no_gate", {"target_kl": 10.0, "chunk_len": 32}),
+    "no_sde": ("core_no_gate", {"use_sde": False}),
+}
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    parser.add_argument("--lanes", nargs="+", default=list(LANES), choices=list(LANES))
+    parser.add_argument("--variants", nargs="+", default=["nominal"], choices=list(VARIANTS))
+    parser.add_argument("--factors", nargs="+", default=list(FACTORS), choices=list(FACTORS))
+    parser.add_argument("--seeds", nargs="+", type=int, default=[1, 2])
+    parser.add_argument("--eval-seeds", type=int, default=20)
+    parser.add_argument("--workers", type=int, default=2)
+    parser.add_argument("--budget", type=int, default=None, help="env steps per run (default: the zoo's)")
+    parser.add_argument("--out", default="benchmarks/results/learner_parity")
+    args = parser.parse_args()
+    os.makedirs(os.path.join(args.out, "runs"), exist_ok=True)
+    eval_seeds = list(range(10_000, 10_000 + args.eval_seeds))
+    records, jobs = [], []
+    for lane in args.lanes:
+        for variant in args.variants:
+            for seed in args.seeds:
+                for name in ["recurrent_ppo", *(f"factor_{f}" for f in args.factors)]:
+                    path = os.path.join(args.out, "runs", f"{lane}-{variant}-{name}-seed{seed}.json")
+                    if os.path.exists(path):
+                        with open(path) as fh:
+                            records.append(json.load(fh))
+                    elif name != "recurrent_ppo":
+                        method, overrides = FACTORS[name[len("factor_") :]]
+                        jobs.append((lane, variant, method, seed, eval_seeds, args.out, args.budget, overrides, name))
+    print(f"{len(records)} runs found, {len(jobs)} to run", flush=True)
+    with ProcessPoolExecutor(max_workers=args.workers) as pool:
+        futures = [pool.submit(run_one, *job) for job in jobs]
+        for future in as_completed(futures):
+            record = future.result()
+            records.append(record)
+            print(f"{record['lane']} {record['method']} seed {record['seed']}: {record['mean_return']:.1f}", flush=True)
+    names = ["recurrent_ppo", *(f"factor_{f}" for f in args.factors)]
+    print(summary(records, names))
+
+
+if __name__ == "__main__":
+    main()

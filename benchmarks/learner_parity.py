@@ -1,0 +1,274 @@
+"""Is CORE's learner as good as RecurrentPPO's, and what does its gate do to it? CORE(gate=False),
+CORE(gate=False, robust=False), CORE with its paired gate, CORE with the separate gate and sb3-contrib's
+RecurrentPPO side by side, at RL-Zoo's own tuned ``ppo_lstm`` settings, at equal total env steps.
+
+The settings are read from the ``ppo_lstm.yml`` that ships with rl_zoo3 (entries ``CartPoleNoVel-v1`` and
+``PendulumNoVel-v1``: n_envs, n_steps, batch_size, gamma, GAE lambda, epochs, learning-rate and clip schedules,
+VecNormalize, gSDE, network sizes). CORE gets the same values where it has the parameter; what it does not take
+is listed in the output. Each run trains on the lane (nominal, or the moderate shift preset) for the zoo's budget,
+then its final policy is scored on ``--eval-seeds`` held-out matched seeds (deterministic actions, the training
+run's VecNormalize statistics, frozen). Per method it prints the mean, the worst seed and CVaR_40 over seeds of
+the per-seed mean return, and the training steps per second.
+
+One JSON file per run under ``--out``/runs; a rerun skips finished runs, so the slow RecurrentPPO runs are paid
+once and CORE can be re-measured after a change. Runs go through a process pool, one torch thread each.
+
+    python benchmarks/learner_parity.py --seeds 1 2 3 4 5 --workers 2 --out benchmarks/results/learner_parity
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import time
+import warnings
+from concurrent.futures import ProcessPoolExecutor, as_completed
+from typing import Any
+
+import numpy as np
+
+LANES = {"CartPoleNoVel": "CartPoleNoVel-v1", "PendulumNoVel": "PendulumNoVel-v1"}
+VARIANTS = {"nominal": None, "moderate": "Shift"}
+METHODS = ("recurrent_ppo", "recurrent_ppo_no_sde", "core_no_gate", "core_no_gate_no_robust", "core", "core_separate")
+#: RecurrentPPO's own default where the zoo entry leaves batch_size out
+RECURRENT_PPO_BATCH_SIZE = 128
+
+
+def zoo_entry(lane: str) -> dict[str, Any]:
+    """The zoo's tuned ppo_lstm entry of ``lane``, as shipped with the installed rl_zoo3."""
+    import rl_zoo3
+    import yaml
+
+    path = os.path.join(os.path.dirname(rl_zoo3.__file__), "hyperparams", "ppo_lstm.yml")
+    with open(path) as fh:
+        return dict(yaml.safe_load(fh)[LANES[lane]])
+
+
+def _settings(entry: dict[str, Any]) -> tuple[dict[str, Any], dict[str, Any]]:
+    """(zoo keys, constructor kwargs) of an entry, schedules and policy_kwargs evaluated as the zoo does."""
+    from rl_zoo3.utils import linear_schedule
+    from torch import nn
+
+    zoo = {k: entry.pop(k) for k in ("n_timesteps", "n_envs", "normalize", "policy") if k in entry}
+    kwargs = dict(entry)
+    kwargs.setdefault("batch_size", RECURRENT_PPO_BATCH_SIZE)
+    for key, value in list(kwargs.items()):
+        if isinstance(value, str) and value.startswith("lin_"):
+            kwargs[key] = linear_schedule(float(value[len("lin_") :]))
+    if isinstance(kwargs.get("policy_kwargs"), str):
+        kwargs["policy_kwargs"] = eval(kwargs["policy_kwargs"], {"nn": nn})  # the zoo's convention
+    return zoo, kwargs
+
+
+def method_kwargs(method: str, kwargs: dict[str, Any]) -> tuple[dict[str, Any], list[str]]:
+    """Constructor kwargs of ``method`` from the zoo's RecurrentPPO kwargs, and the keys it does not take."""
+    kwargs = {**kwargs, "policy_kwargs": dict(kwargs.get("policy_kwargs", {}))}
+    dropped: list[str] = []
+    if method == "recurrent_ppo":
+        return kwargs, dropped
+    if method == "recurrent_ppo_no_sde":
+        for key in ("use_sde", "sde_sample_freq"):
+            if kwargs.pop(key, None) is not None:
+                dropped.append(key)
+        return kwargs, dropped
+    # CORE: a separate critic encoder is its only layout (the zoo's enable_critic_lstm=True)
+    if kwargs["policy_kwargs"].pop("enable_critic_lstm", True) is not True:
+        dropped.append("policy_kwargs.enable_critic_lstm")
+    if method.startswith("core_no_gate"):
+        kwargs["gate"] = False
+    if method == "core_no_gate_no_robust":
+        kwargs["robust"] = False
+    if method == "core_separate":
+        kwargs["gate_mode"] = "separate"
+    return kwargs, dropped
+
+
+def run_one(
+    lane: str,
+    variant: str,
+    method: str,
+    seed: int,
+    eval_seeds: list[int],
+    out: str,
+    budget: int | None = None,
+    overrides: dict[str, Any] | None = None,
+    label: str | None = None,
+) -> dict[str, Any]:
+    """Train one run and score it; ``overrides`` change CORE's kwargs (``label`` names the variant)."""
+    import torch as th
+
+    th.set_num_threads(1)
+    warnings.filterwarnings("ignore")
+    from sb3_contrib import RecurrentPPO
+    from stable_baselines3.common.env_util import make_vec_env
+    from stable_baselines3.common.vec_env import VecNormalize
+
+    import sb3_core.envs  # noqa: F401  (registers the lanes)
+    from sb3_core import CORE, matched_evaluate
+    from sb3_core.envs.registration import fast_lane_id
+
+    env_id = fast_lane_id(lane, VARIANTS[variant])
+    zoo, base_kwargs = _settings(zoo_entry(lane))
+    kwargs, dropped = method_kwargs(method, base_kwargs)
+    kwargs.update(overrides or {})
+    if kwargs.get("chunk_len") == "n_steps":
+        kwargs["chunk_len"] = kwargs["n_steps"]  # one sequence per env and rollout, cut only at episode starts
+    label = label or method
+    env = make_vec_env(env_id, n_envs=int(zoo["n_envs"]), seed=seed)
+    if zoo.get("normalize"):
+        env = VecNormalize(env, gamma=float(kwargs.get("gamma", 0.99)))
+    algo = RecurrentPPO if method.startswith("recurrent_ppo") else CORE
+    model = algo(zoo["policy"], env, seed=seed, device="cpu", **kwargs)
+    budget = int(budget or zoo["n_timesteps"])
+    start = time.perf_counter()
+    model.learn(budget)
+    seconds = time.perf_counter() - start
+    normalizer = None
+    if isinstance(env, VecNormalize):
+        env.training = False
+        normalizer = env.normalize_obs
+    (episodes,) = matched_evaluate(model, env_id, eval_seeds, deterministic=True, obs_normalizer=normalizer)
+    record = {
+        "lane": lane,
+        "variant": variant,
+        "env_id": env_id,
+        "method": label,
+        "base_method": method,
+        "overrides": {k: repr(v) for k, v in (overrides or {}).items()},
+        "seed": seed,
+        "budget": budget,
+        "num_timesteps": int(model.num_timesteps),
+        "seconds": seconds,
+        "steps_per_second": model.num_timesteps / seconds,
+        "eval_seeds": eval_seeds,
+        "returns": [float(r) for r in episodes.returns],
+        "mean_return": float(np.mean(episodes.returns)),
+        "gate": _gate_summary(model),
+        "not_applied": dropped,
+        "settings": {k: repr(v) for k, v in kwargs.items()},
+        "versions": _versions(),
+    }
+    path = os.path.join(out, "runs", f"{lane}-{variant}-{label}-seed{seed}.json")
+    tmp = f"{path}.tmp"
+    with open(tmp, "w") as fh:
+        json.dump(record, fh, indent=1)
+    os.replace(tmp, path)
+    return record
+
+
+def _gate_summary(model: Any) -> dict[str, Any] | None:
+    """CORE's gate counts and its own env steps (None for other methods or without a gate)."""
+    if not getattr(model, "gate", False):
+        return None
+    return {
+        "mode": model.gate_mode,
+        "counts": dict(model.gate_counts),
+        "promotion_rate": model.promotion_rate,
+        "gate_env_steps": int(model.total_gate_env_steps),
+        "gate_share": model.total_gate_env_steps / max(1, model.num_timesteps),
+    }
+
+
+def _versions() -> dict[str, str]:
+    import sb3_contrib
+    import stable_baselines3
+    import torch
+
+    import sb3_core
+
+    return {
+        "sb3_core": sb3_core.__version__,
+        "stable_baselines3": stable_baselines3.__version__,
+        "sb3_contrib": sb3_contrib.__version__,
+        "torch": torch.__version__,
+    }
+
+
+def summary(records: list[dict[str, Any]], methods: list[str]) -> str:
+    from sb3_core.common.risk import cvar
+
+    lines = [
+        "| lane | variant | method | seeds | mean | worst seed | CVaR_40 | steps/s | vs RecurrentPPO (mean) | gate |",
+        "|---|---|---|---|---|---|---|---|---|---|",
+    ]
+    groups: dict[tuple[str, str], dict[str, list[dict[str, Any]]]] = {}
+    for r in records:
+        groups.setdefault((r["lane"], r["variant"]), {}).setdefault(r["method"], []).append(r)
+    for (lane, variant), by_method in sorted(groups.items()):
+        reference = by_method.get("recurrent_ppo")
+        ref_mean = float(np.mean([r["mean_return"] for r in reference])) if reference else float("nan")
+        for method in methods:
+            runs = sorted(by_method.get(method, []), key=lambda r: r["seed"])
+            if not runs:
+                continue
+            means = np.array([r["mean_return"] for r in runs])
+            speed = float(np.mean([r["steps_per_second"] for r in runs]))
+            # Returns can be negative (pendulum): the ratio is "how far from RecurrentPPO", signed
+            rel = (means.mean() - ref_mean) / abs(ref_mean) if np.isfinite(ref_mean) and ref_mean else float("nan")
+            gates = [r["gate"] for r in runs if r.get("gate")]
+            gate = (
+                f"promotes {np.mean([g['promotion_rate'] for g in gates]):.0%} of "
+                f"{np.mean([sum(g['counts'].values()) for g in gates]):.0f} decisions, "
+                f"{np.mean([g['gate_share'] for g in gates]):.1%} of steps"
+                if gates
+                else ""
+            )
+            lines.append(
+                f"| {lane} | {variant} | {method} | {len(runs)} | {means.mean():.1f} | {means.min():.1f} | "
+                f"{cvar(means, 0.4):.1f} | {speed:.0f} | {rel:+.1%} | {gate} |"
+            )
+    return "\n".join(lines)
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    parser.add_argument("--lanes", nargs="+", default=list(LANES), choices=list(LANES))
+    parser.add_argument("--variants", nargs="+", default=list(VARIANTS), choices=list(VARIANTS))
+    parser.add_argument("--methods", nargs="+", default=list(METHODS), choices=list(METHODS))
+    parser.add_argument("--seeds", nargs="+", type=int, default=[1, 2, 3, 4, 5])
+    parser.add_argument("--eval-seeds", type=int, default=20)
+    parser.add_argument("--workers", type=int, default=2)
+    parser.add_argument("--out", default="benchmarks/results/learner_parity")
+    parser.add_argument("--budget", type=int, default=None, help="env steps per run (default: the zoo's)")
+    parser.add_argument("--rerun", nargs="*", default=[], choices=list(METHODS), help="methods to train again")
+    args = parser.parse_args()
+    os.makedirs(os.path.join(args.out, "runs"), exist_ok=True)
+    eval_seeds = list(range(10_000, 10_000 + args.eval_seeds))
+    jobs, records = [], []
+    for lane in args.lanes:
+        for variant in args.variants:
+            for method in args.methods:
+                for seed in args.seeds:
+                    path = os.path.join(args.out, "runs", f"{lane}-{variant}-{method}-seed{seed}.json")
+                    if os.path.exists(path) and method not in args.rerun:
+                        with open(path) as fh:
+                            records.append(json.load(fh))
+                    else:
+                        jobs.append((lane, variant, method, seed))
+    print(f"{len(records)} runs found, {len(jobs)} to run", flush=True)
+    with ProcessPoolExecutor(max_workers=args.workers) as pool:
+        futures = {pool.submit(run_one, *job, eval_seeds, args.out, args.budget): job for job in jobs}
+        for future in as_completed(futures):
+            record = future.result()
+            records.append(record)
+            print(
+                f"{record['lane']} {record['variant']} {record['method']} seed {record['seed']}: "
+                f"{record['mean_return']:.1f} ({record['steps_per_second']:.0f} steps/s)",
+                flush=True,
+            )
+    wanted = [r for r in records if r["lane"] in args.lanes and r["variant"] in args.variants]
+    table = summary(wanted, args.methods)
+    not_applied = sorted({k for r in wanted if r["method"].startswith("core") for k in r["not_applied"]})
+    text = (
+        f"RL-Zoo ppo_lstm settings of the installed rl_zoo3, the zoo's budget, seeds {args.seeds}, "
+        f"{args.eval_seeds} held-out matched seeds (deterministic)\n\n{table}\n\n"
+        f"zoo settings CORE does not take: {not_applied or 'none'}\n"
+    )
+    print(text)
+    with open(os.path.join(args.out, "summary.md"), "w") as fh:
+        fh.write(text)
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,259 @@
+"""Matched pairs drawn from the training rollouts (the gate's evidence, Eqs. 6-9, at no extra env steps).
+
+The training envs are split into pairs. Both envs of a pair are reset together with one seed (so they meet the
+same initial state and the same shift condition xi) and draw the same action noise at every step (common random
+numbers); one acts with the incumbent theta_k, the other with the candidate theta*. Their first episodes after
+that reset are the pair: both are training data, and the difference of their returns is one paired delta of
+Eq. 6. With a single env the pair is sequential: an incumbent episode, then a candidate episode reset with the
+same seed.
+
+:class:`MatchedPairs` is the bookkeeping only (numpy, no env, no torch): which env acts with which policy, which
+steps of a rollout belong to a scored episode, the returns and uncertainties of the scored episodes, and when a
+pair is complete. The algorithm steps the env and asks it what to do.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+INCUMBENT = 0
+CANDIDATE = 1
+
+
+@dataclass(frozen=True)
+class PairSet:
+    """Completed pairs of one candidate: entry i of every array is pair i."""
+
+    candidate_returns: np.ndarray
+    incumbent_returns: np.ndarray
+    candidate_uncertainty: np.ndarray  # mean clamped ensemble variance over the scored steps (U^ms per episode)
+    incumbent_uncertainty: np.ndarray
+    candidate_lengths: np.ndarray
+    incumbent_lengths: np.ndarray
+    seeds: list[int]
+    unmatched: int  # pairs whose first observations differed (an env that ignores its reset seed)
+
+    @property
+    def n_pairs(self) -> int:
+        return len(self.seeds)
+
+
+@dataclass
+class _Episode:
+    """A scored episode in progress or done."""
+
+    env: int
+    role: int
+    seed: int
+    ret: float = 0.0
+    steps: int = 0
+    u_sum: float = 0.0
+    done: bool = False
+    first_obs: Any = None
+
+
+@dataclass
+class MatchedPairs:
+    """Pairs of scored episodes, incumbent against candidate, in the training envs.
+
+    :param n_envs: number of training envs; with 2 or more, envs ``2i`` (incumbent) and ``2i + 1`` (candidate)
+        form pair slot ``i`` and an odd last env acts with the incumbent, unscored; with one env, pairs are
+        sequential
+    :param n_steps: steps per env per rollout (the shape of :meth:`add_uncertainty`'s array)
+    :param horizon: score only the first ``horizon`` steps of an episode (None: the whole episode)
+    :param seed: seeds the generator of reset seeds
+    """
+
+    n_envs: int
+    n_steps: int
+    horizon: int | None = None
+    seed: int = 0
+    rng: np.random.Generator = field(init=False)
+    roles: np.ndarray = field(init=False)
+    # This candidate's scored episodes, appended in pairs: (2j, 2j + 1) = (incumbent, candidate) of pair j
+    _episodes: list[_Episode] = field(init=False, default_factory=list)
+    _owner: np.ndarray = field(init=False)  # (n_steps, n_envs) index into _episodes of each scored step, or -1
+    _reset_pending: bool = field(init=False, default=True)
+
+    def __post_init__(self) -> None:
+        if self.n_envs < 1:
+            raise ValueError(f"n_envs must be >= 1, got {self.n_envs}")
+        if self.horizon is not None and self.horizon < 1:
+            raise ValueError(f"horizon must be >= 1 or None, got {self.horizon}")
+        self.rng = np.random.default_rng(np.random.SeedSequence([int(self.seed), 11]))
+        self.roles = np.zeros(self.n_envs, dtype=np.int64)
+        if not self.sequential:
+            self.roles[1 : 2 * self.n_slots : 2] = CANDIDATE
+        self._owner = np.full((self.n_steps, self.n_envs), -1, dtype=np.int64)
+
+    @property
+    def sequential(self) -> bool:
+        return self.n_envs == 1
+
+    @property
+    def n_slots(self) -> int:
+        """Pairs scored per matched reset (one at a time when sequential)."""
+        return 1 if self.sequential else self.n_envs // 2
+
+    @property
+    def reset_pending(self) -> bool:
+        """Whether the next rollout must start with a matched reset of all envs."""
+        return self._reset_pending
+
+    def _complete(self) -> list[int]:
+        return [
+            j for j in range(len(self._episodes) // 2) if self._episodes[2 * j].done and self._episodes[2 * j + 1].done
+        ]
+
+    @property
+    def n_complete(self) -> int:
+        """Complete pairs of the current candidate."""
+        return len(self._complete())
+
+    def _draw(self) -> int:
+        return int(self.rng.integers(0, 2**31 - 1))
+
+    @staticmethod
+    def noise_seed(seed: int) -> int:
+        """The action-noise seed of the episodes reset with ``seed`` (both sides of a pair draw the same noise)."""
+        return int(np.random.SeedSequence([seed, 13]).generate_state(1)[0])
+
+    def restart(self) -> None:
+        """A new candidate: drop every pair so far (they judged another policy); reset the envs next rollout."""
+        self._episodes = []
+        self._reset_pending = True
+        if self.sequential:
+            self.roles[0] = INCUMBENT
+
+    def begin_rollout(self) -> None:
+        self._owner.fill(-1)
+
+    def _keep(self, pairs: list[int]) -> None:
+        """Keep only the given pairs (re-indexing the steps they own in this rollout)."""
+        new_index = np.full(len(self._episodes) + 1, -1, dtype=np.int64)  # the extra entry maps -1 to -1
+        kept: list[_Episode] = []
+        for j in pairs:
+            for k in (2 * j, 2 * j + 1):
+                new_index[k] = len(kept)
+                kept.append(self._episodes[k])
+        self._owner = new_index[self._owner]
+        self._episodes = kept
+
+    def matched_reset(self) -> list[int]:
+        """Reset seeds for all envs at once; pair members get the same one, unpaired envs one of their own.
+
+        Scoring starts with the episodes this reset begins; complete pairs of the same candidate are kept,
+        unfinished ones are dropped (their episodes are cut by the reset).
+        """
+        self._reset_pending = False
+        self._keep(self._complete())
+        seeds = []
+        if self.sequential:
+            self.roles[0] = INCUMBENT
+            seed = self._draw()
+            self._episodes += [_Episode(0, INCUMBENT, seed), _Episode(0, CANDIDATE, seed)]
+            return [seed]
+        for slot in range(self.n_slots):
+            seed = self._draw()
+            seeds += [seed, seed]
+            self._episodes += [_Episode(2 * slot, INCUMBENT, seed), _Episode(2 * slot + 1, CANDIDATE, seed)]
+        seeds += [self._draw() for _ in range(self.n_envs - 2 * self.n_slots)]
+        return seeds
+
+    def _active(self) -> list[int]:
+        """Indices of the scored episodes that are running now (one per env at most)."""
+        if self.sequential:
+            if not self._episodes:
+                return []
+            inc, cand = len(self._episodes) - 2, len(self._episodes) - 1
+            return [inc] if not self._episodes[inc].done else ([cand] if not self._episodes[cand].done else [])
+        return [k for k, e in enumerate(self._episodes) if not e.done]
+
+    def record_first_observations(self, observations: Any) -> None:
+        """The first observation of every scored episode that just began (to check that pairs really match)."""
+        for k in self._active():
+            episode = self._episodes[k]
+            if episode.first_obs is None and episode.steps == 0:
+                episode.first_obs = _row(observations, episode.env)
+
+    def step(self, pos: int, raw_rewards: np.ndarray, dones: np.ndarray) -> int | None:
+        """Account the env step at rollout position ``pos`` of every scored episode.
+
+        :param raw_rewards: (n_envs,) rewards as the env gave them (before any normalisation)
+        :param dones: (n_envs,) episode ends
+        :return: sequential pairs only: the seed to reset the env with now (an episode of a pair begins), else None
+        """
+        for k in self._active():
+            episode = self._episodes[k]
+            i = episode.env
+            if self.horizon is None or episode.steps < self.horizon:
+                episode.ret += float(raw_rewards[i])
+                episode.steps += 1
+                self._owner[pos, i] = k
+            if dones[i] or (not self.sequential and self.horizon is not None and episode.steps >= self.horizon):
+                episode.done = True
+        if not self.sequential:
+            if self._episodes and all(e.done for e in self._episodes):
+                # Every slot has its pair: the next rollout starts with a new matched reset (same candidate)
+                self._reset_pending = True
+            return None
+        if not dones[0] or not self._episodes:
+            return None
+        if not self._episodes[-1].done:
+            # The incumbent's episode ended: its twin, the candidate's, starts with the same seed
+            self.roles[0] = CANDIDATE
+            return self._episodes[-1].seed
+        # A pair is complete: the next one starts
+        seed = self._draw()
+        self._episodes += [_Episode(0, INCUMBENT, seed), _Episode(0, CANDIDATE, seed)]
+        self.roles[0] = INCUMBENT
+        return seed
+
+    def add_uncertainty(self, uncertainty: np.ndarray) -> None:
+        """Add the rollout's per-step uncertainty, (n_steps, n_envs), to the scored episodes its steps belong to."""
+        owners = self._owner.reshape(-1)
+        scored = owners >= 0
+        sums = np.bincount(owners[scored], weights=uncertainty.reshape(-1)[scored], minlength=len(self._episodes))
+        for episode, u_sum in zip(self._episodes, sums, strict=False):
+            episode.u_sum += float(u_sum)
+
+    def take(self) -> PairSet:
+        """The complete pairs of the current candidate (for a decision); they are removed, the others kept."""
+        complete = self._complete()
+        incumbent = [self._episodes[2 * j] for j in complete]
+        candidate = [self._episodes[2 * j + 1] for j in complete]
+        self._keep([j for j in range(len(self._episodes) // 2) if j not in complete])
+
+        def returns(side: list[_Episode]) -> np.ndarray:
+            return np.array([e.ret for e in side], dtype=np.float64)
+
+        def mean_u(side: list[_Episode]) -> np.ndarray:
+            return np.array([e.u_sum / max(1, e.steps) for e in side], dtype=np.float64)
+
+        return PairSet(
+            candidate_returns=returns(candidate),
+            incumbent_returns=returns(incumbent),
+            candidate_uncertainty=mean_u(candidate),
+            incumbent_uncertainty=mean_u(incumbent),
+            candidate_lengths=np.array([e.steps for e in candidate], dtype=np.int64),
+            incumbent_lengths=np.array([e.steps for e in incumbent], dtype=np.int64),
+            seeds=[e.seed for e in incumbent],
+            unmatched=sum(not _same(a.first_obs, b.first_obs) for a, b in zip(incumbent, candidate, strict=True)),
+        )
+
+
+def _row(observations: Any, index: int) -> Any:
+    if isinstance(observations, dict):
+        return {k: np.array(v[index], copy=True) for k, v in observations.items()}
+    return np.array(observations[index], copy=True)
+
+
+def _same(a: Any, b: Any) -> bool:
+    if a is None or b is None:
+        return True
+    if isinstance(a, dict):
+        return all(np.array_equal(a[k], b[k]) for k in a)
+    return bool(np.array_equal(a, b))

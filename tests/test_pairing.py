@@ -1,0 +1,266 @@
+"""Matched pairs from the training rollouts: the bookkeeping (hand-computed), and CORE's paired gate end to end."""
+
+from __future__ import annotations
+
+import collections
+
+import gymnasium as gym
+import numpy as np
+import pytest
+import torch as th
+from gymnasium import spaces
+from stable_baselines3.common.env_util import make_vec_env
+from stable_baselines3.common.vec_env import DummyVecEnv, VecNormalize
+
+import sb3_core.envs  # noqa: F401  (registers the lanes)
+from sb3_core import CORE, GateCallback
+from sb3_core.common.gate import get_gate_profile, has_evidence
+from sb3_core.common.pairing import CANDIDATE, INCUMBENT, MatchedPairs
+
+LANE = "sb3_core/CartPoleNoVel-Shift-v0"
+SMALL = dict(n_steps=32, batch_size=64, n_epochs=2, seed=0, policy_kwargs=dict(rnn_hidden_size=16))
+
+
+class Recorder(GateCallback):
+    def __init__(self) -> None:
+        super().__init__()
+        self.records = []
+
+    def _on_gate_decision(self, record) -> bool:
+        self.records.append(record)
+        return True
+
+
+# ---------------------------------------------------------------------------------------------- bookkeeping
+def test_pair_slots_share_seeds_and_roles() -> None:
+    pairs = MatchedPairs(n_envs=5, n_steps=4, seed=3)
+    assert pairs.n_slots == 2 and pairs.reset_pending
+    assert pairs.roles.tolist() == [INCUMBENT, CANDIDATE, INCUMBENT, CANDIDATE, INCUMBENT]
+    seeds = pairs.matched_reset()
+    assert len(seeds) == 5 and seeds[0] == seeds[1] and seeds[2] == seeds[3]
+    assert len(set(seeds)) == 3  # the odd env has a seed of its own
+    assert not pairs.reset_pending
+    assert MatchedPairs.noise_seed(seeds[0]) == MatchedPairs.noise_seed(seeds[1])
+
+
+def test_returns_uncertainty_and_completion_by_hand() -> None:
+    pairs = MatchedPairs(n_envs=4, n_steps=3, seed=0)
+    seeds = pairs.matched_reset()
+    pairs.begin_rollout()
+    # env 0 (incumbent, slot 0) ends after 2 steps, env 1 (candidate) after 3; slot 1 runs on
+    pairs.step(0, np.array([1.0, 2.0, 5.0, 5.0]), np.array([False, False, False, False]))
+    pairs.step(1, np.array([1.0, 2.0, 5.0, 5.0]), np.array([True, False, False, False]))
+    assert pairs.n_complete == 0
+    # After its episode ended, env 0's steps are not scored any more
+    pairs.step(2, np.array([100.0, 2.0, 5.0, 5.0]), np.array([False, True, False, False]))
+    assert pairs.n_complete == 1 and not pairs.reset_pending
+    u = np.array([[0.1, 0.2, 9.0, 9.0], [0.3, 0.2, 9.0, 9.0], [7.0, 0.5, 9.0, 9.0]])
+    pairs.add_uncertainty(u)
+    taken = pairs.take()
+    assert taken.n_pairs == 1 and taken.seeds == [seeds[0]]
+    np.testing.assert_allclose(taken.incumbent_returns, [2.0])
+    np.testing.assert_allclose(taken.candidate_returns, [6.0])
+    np.testing.assert_allclose(taken.incumbent_uncertainty, [(0.1 + 0.3) / 2])
+    np.testing.assert_allclose(taken.candidate_uncertainty, [(0.2 + 0.2 + 0.5) / 3])
+    assert taken.incumbent_lengths.tolist() == [2] and taken.candidate_lengths.tolist() == [3]
+    # Slot 1 is still open; when it completes every slot is done: the next rollout starts a new matched reset
+    pairs.begin_rollout()
+    pairs.step(0, np.array([0.0, 0.0, 1.0, 3.0]), np.array([False, False, True, True]))
+    assert pairs.n_complete == 1 and pairs.reset_pending
+    taken = pairs.take()
+    np.testing.assert_allclose(taken.incumbent_returns, [5.0 * 3 + 1.0])
+    np.testing.assert_allclose(taken.candidate_returns, [5.0 * 3 + 3.0])
+    np.testing.assert_allclose(taken.incumbent_uncertainty, [27.0 / 4])  # three steps of 9 in the first rollout
+
+
+def test_horizon_caps_the_scored_steps() -> None:
+    pairs = MatchedPairs(n_envs=2, n_steps=5, horizon=2, seed=0)
+    pairs.matched_reset()
+    pairs.begin_rollout()
+    for t in range(3):
+        pairs.step(t, np.array([1.0, 3.0]), np.array([False, False]))
+    taken = pairs.take()
+    np.testing.assert_allclose(taken.incumbent_returns, [2.0])
+    np.testing.assert_allclose(taken.candidate_returns, [6.0])
+
+
+def test_sequential_pairs_with_one_env() -> None:
+    pairs = MatchedPairs(n_envs=1, n_steps=8, seed=0)
+    (seed,) = pairs.matched_reset()
+    assert pairs.roles.tolist() == [INCUMBENT]
+    pairs.begin_rollout()
+    assert pairs.step(0, np.array([1.0]), np.array([False])) is None
+    # The incumbent's episode ends: the candidate's starts with the same seed
+    assert pairs.step(1, np.array([1.0]), np.array([True])) == seed
+    assert pairs.roles.tolist() == [CANDIDATE]
+    pairs.step(2, np.array([4.0]), np.array([False]))
+    next_seed = pairs.step(3, np.array([4.0]), np.array([True]))
+    assert next_seed is not None and next_seed != seed and pairs.roles.tolist() == [INCUMBENT]
+    taken = pairs.take()
+    assert taken.seeds == [seed]
+    np.testing.assert_allclose(taken.incumbent_returns, [2.0])
+    np.testing.assert_allclose(taken.candidate_returns, [8.0])
+
+
+def test_a_new_candidate_drops_its_predecessors_pairs() -> None:
+    pairs = MatchedPairs(n_envs=2, n_steps=2, seed=0)
+    pairs.matched_reset()
+    pairs.begin_rollout()
+    pairs.step(0, np.array([1.0, 1.0]), np.array([True, True]))
+    assert pairs.n_complete == 1
+    pairs.restart()
+    assert pairs.n_complete == 0 and pairs.reset_pending
+
+
+def test_unmatched_first_observations_are_counted() -> None:
+    pairs = MatchedPairs(n_envs=2, n_steps=2, seed=0)
+    pairs.matched_reset()
+    pairs.record_first_observations(np.array([[0.0, 1.0], [0.0, 2.0]]))
+    pairs.begin_rollout()
+    pairs.step(0, np.array([1.0, 1.0]), np.array([True, True]))
+    assert pairs.take().unmatched == 1
+
+
+def test_has_evidence() -> None:
+    assert not has_evidence([0.0, 0.0, 0.0, 0.0])
+    assert not has_evidence([3.0])  # one pair: no standard error
+    assert has_evidence([0.0, -1.0])
+    with pytest.raises(ValueError, match="min_pairs"):
+        has_evidence([1.0, 2.0], min_pairs=0)
+
+
+# ---------------------------------------------------------------------------------------------- CORE end to end
+def test_paired_gate_spends_no_env_step_of_its_own() -> None:
+    recorder = Recorder()
+    model = CORE("MlpLstmPolicy", make_vec_env(LANE, n_envs=4, seed=0), **SMALL, gate_kwargs=dict(n_seeds=2))
+    model.learn(2048, callback=recorder)
+    assert recorder.records, "no decision in 2048 steps"
+    assert model.total_gate_env_steps == 0 and all(r.gate_env_steps == 0 for r in recorder.records)
+    assert model.num_timesteps == 2048 and all(r.mode == "paired" for r in recorder.records)
+    assert all(r.n_pairs >= 2 for r in recorder.records)
+
+
+def test_pairs_meet_the_same_episodes_with_the_same_noise() -> None:
+    # Incumbent and candidate start equal: both sides of every pair act identically, step for step
+    env = make_vec_env(LANE, n_envs=4, seed=0)
+    model = CORE("MlpLstmPolicy", env, **SMALL)
+    model.learn(32)  # one rollout from the initial policy on both sides
+    obs = model.rollout_buffer.observations
+    actions = model.rollout_buffer.actions
+    np.testing.assert_array_equal(obs[:, 0], obs[:, 1])
+    np.testing.assert_array_equal(actions[:, 0], actions[:, 1])
+    assert not np.array_equal(obs[:, 0], obs[:, 2])
+
+
+def test_rollback_leaves_the_incumbent_and_its_optimizer_bit_identical() -> None:
+    recorder = Recorder()
+    model = CORE(
+        "MlpLstmPolicy",
+        make_vec_env("Pendulum-v1", n_envs=4, seed=0),
+        **{**SMALL, "n_steps": 64},
+        gate_kwargs=dict(n_seeds=2, threshold_rule="anchored", anchor=-1e9),
+    )
+    model.learn(256 * 8, callback=recorder)  # pendulum episodes are 200 steps: two pairs every 4 rollouts
+    assert model.gate_counts["promote"] >= 1
+    assert model._incumbent is not None
+    params = [p.clone() for p in model._incumbent.params]
+    optimizer = model._incumbent.optimizer
+    model.gate_profile = get_gate_profile(model.gate_profile, anchor=1e9)  # every decision now rolls back
+    recorder.records.clear()
+    model.learn(256 * 8, callback=recorder, reset_num_timesteps=False)
+    assert recorder.records and all(r.decision == "rollback" for r in recorder.records)
+    for before, after in zip(params, model._incumbent.params, strict=True):
+        assert th.equal(before, after)
+    assert model._incumbent.optimizer is optimizer
+    # learn() ends on the committed policy
+    for p, committed in zip(model.policy.actor_parameters(), params, strict=True):
+        assert th.equal(p, committed)
+
+
+def test_promote_commits_exactly_the_judged_candidate() -> None:
+    recorder = Recorder()
+    model = CORE(
+        "MlpLstmPolicy",
+        make_vec_env("Pendulum-v1", n_envs=4, seed=0),
+        **{**SMALL, "n_steps": 64},
+        gate_kwargs=dict(n_seeds=2, threshold_rule="anchored", anchor=-1e9),
+    )
+    judged = []
+    original = CORE._judge_pairs
+
+    def spy(self, critic):
+        candidate = [p.clone() for p in self._candidate.params] if self._candidate is not None else None
+        decided = original(self, critic)
+        if decided:
+            judged.append(candidate)
+        return decided
+
+    CORE._judge_pairs = spy  # type: ignore[method-assign]
+    try:
+        model.learn(256 * 8, callback=recorder)
+    finally:
+        CORE._judge_pairs = original  # type: ignore[method-assign]
+    assert [r.decision for r in recorder.records] == ["promote"] * len(judged) and judged
+    for cand, committed in zip(judged[-1], model.policy.actor_parameters(), strict=True):
+        assert th.equal(cand, committed)
+
+
+def test_ties_never_roll_back_and_learning_moves_on() -> None:
+    # The stall of the first design: 2 envs, discrete actions, small steps. Ties are "no evidence": never a
+    # rollback, never a pivot; the working actor keeps learning, so later candidates differ and get promoted
+    recorder = Recorder()
+    model = CORE(
+        "MlpLstmPolicy",
+        make_vec_env(LANE, n_envs=2, seed=11),
+        n_steps=128,
+        batch_size=128,
+        n_epochs=3,
+        seed=11,
+    )
+    model.learn(12_000, callback=recorder)
+    counts = collections.Counter((r.decision, r.reason) for r in recorder.records)
+    tied = [r for r in recorder.records if r.base_score == 0 and r.standard_error == 0]
+    assert tied and all(r.decision == "monitor" and r.reason == "no_evidence" for r in tied)
+    assert counts[("promote", "gate")] >= 1
+    assert model.pivot_scale >= model.pivot_min_scale
+
+
+class ToDict(gym.ObservationWrapper):
+    def __init__(self, env: gym.Env) -> None:
+        super().__init__(env)
+        self.observation_space = spaces.Dict({"obs": env.observation_space})
+
+    def observation(self, obs):
+        return {"obs": obs}
+
+
+class Unregistered(gym.Env):
+    observation_space = spaces.Box(-1, 1, (3,), np.float32)
+    action_space = spaces.Box(-1, 1, (2, 2), np.float32)
+
+    def reset(self, seed=None, options=None):
+        super().reset(seed=seed)
+        self.t = 0
+        return self.np_random.uniform(-1, 1, 3).astype(np.float32), {}
+
+    def step(self, action):
+        self.t += 1
+        obs = self.np_random.uniform(-1, 1, 3).astype(np.float32)
+        return obs, -float(np.sum(action**2)), False, self.t >= 20, {}
+
+
+@pytest.mark.parametrize(
+    "policy, env_fn",
+    [
+        ("MultiInputLstmPolicy", lambda: make_vec_env("CartPole-v1", n_envs=2, wrapper_class=ToDict)),
+        ("MlpLstmPolicy", lambda: Unregistered()),
+        ("MlpLstmPolicy", lambda: VecNormalize(make_vec_env(LANE, n_envs=2, seed=0))),
+        ("MlpPolicy", lambda: DummyVecEnv([lambda: gym.make(LANE)] * 3)),
+    ],
+)
+def test_the_gate_judges_in_the_env_being_trained(policy, env_fn) -> None:
+    recorder = Recorder()
+    model = CORE(policy, env_fn(), n_steps=64, batch_size=64, n_epochs=1, seed=0, gate_kwargs=dict(n_seeds=2))
+    model.learn(1280, callback=recorder)
+    assert recorder.records and model.total_gate_env_steps == 0
+    assert all(r.unmatched_pairs == 0 for r in recorder.records)
