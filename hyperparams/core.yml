@@ -2,37 +2,39 @@
 # is given. One entry per sb3_core id; entries share a block through YAML anchors (&name) and aliases (*name).
 # Every key is a CORE constructor parameter or a zoo key (n_timesteps, n_envs, normalize, normalize_kwargs,
 # env_wrapper, vec_env_wrapper, frame_stack, callback, monitor_kwargs, env_kwargs); anything else fails fast.
-# Gate settings: gate, gate_profile ('default' | 'paper'), gate_kwargs (GateProfile fields, a YAML mapping such
-# as {n_seeds: 8, threshold_rule: adaptive, q: 0.9} or a "dict(...)" string like policy_kwargs), gate_every,
-# gate_horizon, gate_seed_refresh, gate_deterministic, gate_counts_budget, monitor_mode, blend_coef, pivot_*.
-# Override one value on the command line: --hyperparams gate_every:2 gate_kwargs:"dict(n_seeds=8)".
+# Gate settings: gate, gate_mode ('paired': pairs of training envs, no extra steps | 'separate': extra gate
+# episodes), gate_profile ('default' | 'paper'), gate_kwargs (GateProfile fields, a YAML mapping such as
+# {n_seeds: 8, threshold_rule: adaptive, q: 0.9} or a "dict(...)" string like policy_kwargs; n_seeds is the
+# number of pairs per decision), gate_horizon, monitor_mode, blend_coef, pivot_*; for the separate gate also
+# gate_every, gate_seed_refresh, gate_deterministic, gate_counts_budget.
+# Override one value on the command line: --hyperparams gate_mode:"'separate'" gate_kwargs:"dict(n_seeds=8)".
 
 # Fast lane: Pendulum-v1 observing (cos, sin) only; 200-step episodes.
 sb3_core/PendulumNoVel-v0: &pendulum
-  # gate: 4 matched seeds x 2 policies x 200 steps per decision, counted in n_timesteps
+  # RL-Zoo's tuned ppo_lstm settings of PendulumNoVel-v1 (rl_zoo3/hyperparams/ppo_lstm.yml)
   n_timesteps: !!float 1e5
   policy: 'MlpLstmPolicy'
+  normalize: true
   n_envs: 4
-  n_steps: 256
-  batch_size: 256
+  n_steps: 1024
+  batch_size: 128
   gamma: 0.9
   gae_lambda: 0.95
   learning_rate: !!float 1e-3
   n_epochs: 10
   clip_range: 0.2
-  target_kl: 0.02
-  chunk_len: 8
+  ent_coef: 0.0
+  use_sde: true
+  sde_sample_freq: 4
+  target_kl: 0.05
+  chunk_len: 32
   cvar_alpha: 0.4
   cvar_lambda: 0.95
   uncertainty_coef: 0.05
+  gate_mode: 'paired'
   gate_profile: 'default'
   gate_kwargs: {n_seeds: 4, threshold_rule: anchored, z_yellow: 1.0, z_green: 0.0}
-  gate_every: 1
-  gate_seed_refresh: 'promote'
-  pivot_factor: 0.8
-  pivot_min_scale: 0.5
-  monitor_mode: 'keep'
-  policy_kwargs: "dict(lstm_hidden_size=64, net_arch=dict(pi=[64], vf=[64]))"
+  policy_kwargs: "dict(ortho_init=False, activation_fn=nn.ReLU, lstm_hidden_size=64, net_arch=dict(pi=[64], vf=[64]))"
 sb3_core/PendulumNoVel-Shift-v0: *pendulum
 sb3_core/PendulumNoVel-Shift-Mild-v0: *pendulum
 sb3_core/PendulumNoVel-Shift-Severe-v0: *pendulum
@@ -40,31 +42,28 @@ sb3_core/PendulumNoVel-Shift-CoShift-v0: *pendulum
 
 # Fast lane: CartPole-v1 observing (x, theta) only; 500-step episodes.
 sb3_core/CartPoleNoVel-v0: &cartpole
-  # gate episodes capped at 200 steps (full episodes are 500) to bound the gate's env steps
+  # RL-Zoo's tuned ppo_lstm settings of CartPoleNoVel-v1 (rl_zoo3/hyperparams/ppo_lstm.yml)
   n_timesteps: !!float 1e5
   policy: 'MlpLstmPolicy'
-  n_envs: 4
-  n_steps: 128
+  normalize: true
+  n_envs: 8
+  n_steps: 32
   batch_size: 256
   gamma: 0.98
-  gae_lambda: 0.95
-  learning_rate: !!float 1e-3
-  n_epochs: 10
-  clip_range: 0.2
-  target_kl: 0.02
-  chunk_len: 8
+  gae_lambda: 0.8
+  learning_rate: lin_0.001
+  n_epochs: 20
+  clip_range: lin_0.2
+  ent_coef: 0.0
+  target_kl: 0.05
+  chunk_len: 32
   cvar_alpha: 0.4
   cvar_lambda: 0.95
   uncertainty_coef: 0.05
+  gate_mode: 'paired'
   gate_profile: 'default'
   gate_kwargs: {n_seeds: 4, threshold_rule: anchored, z_yellow: 1.0, z_green: 0.0}
-  gate_every: 1
-  gate_horizon: 200
-  gate_seed_refresh: 'promote'
-  pivot_factor: 0.8
-  pivot_min_scale: 0.5
-  monitor_mode: 'keep'
-  policy_kwargs: "dict(lstm_hidden_size=64, net_arch=dict(pi=[64], vf=[64]))"
+  policy_kwargs: "dict(ortho_init=False, activation_fn=nn.ReLU, lstm_hidden_size=64, net_arch=dict(pi=[64], vf=[64]))"
 sb3_core/CartPoleNoVel-Shift-v0: *cartpole
 sb3_core/CartPoleNoVel-Shift-Mild-v0: *cartpole
 sb3_core/CartPoleNoVel-Shift-Severe-v0: *cartpole
@@ -72,7 +71,7 @@ sb3_core/CartPoleNoVel-Shift-CoShift-v0: *cartpole
 
 # MetaWorld v3 tasks (500-step episodes), nominal and shifted; the same block for the ten tasks.
 sb3_core/MetaWorld-reach-v3-Nominal-v0: &metaworld
-  # MlpGruPolicy: the paper's 2 x 128 GRU with 2 x 256 heads; gate episodes capped at 200 steps
+  # MlpGruPolicy: the paper's 2 x 128 GRU with 2 x 256 heads; 2 pair slots, so a decision every two windows
   n_timesteps: !!float 1e6
   policy: 'MlpGruPolicy'
   n_envs: 4
@@ -84,16 +83,14 @@ sb3_core/MetaWorld-reach-v3-Nominal-v0: &metaworld
   normalize: true
   n_epochs: 10
   clip_range: 0.2
-  target_kl: 0.02
-  chunk_len: 8
+  target_kl: 0.05
+  chunk_len: 32
   cvar_alpha: 0.4
   cvar_lambda: 0.95
   uncertainty_coef: 0.05
+  gate_mode: 'paired'
   gate_profile: 'default'
   gate_kwargs: {n_seeds: 4, threshold_rule: anchored, z_yellow: 1.0, z_green: 0.0}
-  gate_every: 1
-  gate_horizon: 200
-  gate_seed_refresh: 'promote'
   pivot_factor: 0.8
   pivot_min_scale: 0.5
   monitor_mode: 'keep'

@@ -3,20 +3,25 @@
 
 # Fast lane: Pendulum-v1 observing (cos, sin) only; 200-step episodes.
 sb3_core/PendulumNoVel-v0: &pendulum
+  # RL-Zoo's tuned ppo_lstm settings of PendulumNoVel-v1 (rl_zoo3/hyperparams/ppo_lstm.yml)
   n_timesteps: !!float 1e5
   policy: 'MlpLstmPolicy'
+  normalize: true
   n_envs: 4
-  n_steps: 256
-  batch_size: 256
+  n_steps: 1024
+  batch_size: 128
   gamma: 0.9
   gae_lambda: 0.95
   learning_rate: !!float 1e-3
   n_epochs: 10
   clip_range: 0.2
-  chunk_len: 8
+  ent_coef: 0.0
+  use_sde: true
+  sde_sample_freq: 4
+  chunk_len: 32
   cvar_alpha: 0.4
   cvar_lambda: 0.95
-  policy_kwargs: "dict(lstm_hidden_size=64, net_arch=dict(pi=[64], vf=[64]))"
+  policy_kwargs: "dict(ortho_init=False, activation_fn=nn.ReLU, lstm_hidden_size=64, net_arch=dict(pi=[64], vf=[64]))"
 sb3_core/PendulumNoVel-Shift-v0: *pendulum
 sb3_core/PendulumNoVel-Shift-Mild-v0: *pendulum
 sb3_core/PendulumNoVel-Shift-Severe-v0: *pendulum
@@ -24,20 +29,23 @@ sb3_core/PendulumNoVel-Shift-CoShift-v0: *pendulum
 
 # Fast lane: CartPole-v1 observing (x, theta) only; 500-step episodes.
 sb3_core/CartPoleNoVel-v0: &cartpole
+  # RL-Zoo's tuned ppo_lstm settings of CartPoleNoVel-v1 (rl_zoo3/hyperparams/ppo_lstm.yml)
   n_timesteps: !!float 1e5
   policy: 'MlpLstmPolicy'
-  n_envs: 4
-  n_steps: 128
+  normalize: true
+  n_envs: 8
+  n_steps: 32
   batch_size: 256
   gamma: 0.98
-  gae_lambda: 0.95
-  learning_rate: !!float 1e-3
-  n_epochs: 10
-  clip_range: 0.2
-  chunk_len: 8
+  gae_lambda: 0.8
+  learning_rate: lin_0.001
+  n_epochs: 20
+  clip_range: lin_0.2
+  ent_coef: 0.0
+  chunk_len: 32
   cvar_alpha: 0.4
   cvar_lambda: 0.95
-  policy_kwargs: "dict(lstm_hidden_size=64, net_arch=dict(pi=[64], vf=[64]))"
+  policy_kwargs: "dict(ortho_init=False, activation_fn=nn.ReLU, lstm_hidden_size=64, net_arch=dict(pi=[64], vf=[64]))"
 sb3_core/CartPoleNoVel-Shift-v0: *cartpole
 sb3_core/CartPoleNoVel-Shift-Mild-v0: *cartpole
 sb3_core/CartPoleNoVel-Shift-Severe-v0: *cartpole
@@ -57,7 +65,7 @@ sb3_core/MetaWorld-reach-v3-Nominal-v0: &metaworld
   normalize: true
   n_epochs: 10
   clip_range: 0.2
-  chunk_len: 8
+  chunk_len: 32
   cvar_alpha: 0.4
   cvar_lambda: 0.95
 sb3_core/MetaWorld-reach-v3-Shift-v0: *metaworld

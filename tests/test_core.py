@@ -72,7 +72,7 @@ def test_gru_alias_is_the_paper_encoder() -> None:
     encoder = model.policy.actor_encoder
     assert encoder.rnn_type == "gru" and encoder.n_layers == 2 and encoder.hidden_size == 128
     assert model.policy.net_arch == [256, 256]
-    assert model.chunk_len == 8
+    assert model.chunk_len == 32
 
 
 def test_discrete_actions() -> None:

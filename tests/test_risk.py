@@ -7,7 +7,9 @@ import pytest
 
 from sb3_core.common.risk import (
     cvar,
+    cvar_advantages,
     risk_weighted_advantages,
+    tail_weighted_advantages,
     tail_size,
     tamar_cvar_weights,
     validate_alpha,
@@ -79,6 +81,30 @@ def test_risk_weighted_advantages_hand_values() -> None:
     np.testing.assert_allclose(out, [[1.0, 2.0, 5 / 3], [8 / 3, 13 / 3, 6.0]])
     assert out.shape == adv.shape
     np.testing.assert_array_equal(adv, [[1.0, 2.0, 3.0], [4.0, 5.0, 6.0]])  # input untouched
+
+
+def test_tail_weighted_advantages_hand_values() -> None:
+    # returns [10, 0, 2, 1], alpha 0.75: VaR = 2, tail = trajectories 1, 2, 3 (R <= 2); lam = 0.5
+    # tail steps get 1 + 0.5 / 0.75 = 5/3, the others 1; every advantage keeps its sign
+    adv = np.array([[1.0, 2.0, -3.0], [4.0, 5.0, 6.0]])
+    ids = np.array([[0, 0, 1], [1, 3, 2]])
+    out = tail_weighted_advantages(adv, ids, [10.0, 0.0, 2.0, 1.0], alpha=0.75, lam=0.5)
+    np.testing.assert_allclose(out, [[1.0, 2.0, -5.0], [20 / 3, 25 / 3, 10.0]])
+    np.testing.assert_array_equal(adv, [[1.0, 2.0, -3.0], [4.0, 5.0, 6.0]])  # input untouched
+    assert np.all(np.sign(out) == np.sign(adv))
+    np.testing.assert_array_equal(tail_weighted_advantages(adv, ids, [10.0, 0.0, 2.0, 1.0], 0.75, 0.0), adv)
+
+
+def test_cvar_advantages_dispatches_by_name() -> None:
+    adv, ids, rets = np.array([1.0, -1.0]), np.array([0, 1]), [3.0, 0.0]
+    np.testing.assert_array_equal(
+        cvar_advantages("tamar", adv, ids, rets, 0.5, 1.0), risk_weighted_advantages(adv, ids, rets, 0.5, 1.0)
+    )
+    np.testing.assert_array_equal(
+        cvar_advantages("tail_advantage", adv, ids, rets, 0.5, 1.0), tail_weighted_advantages(adv, ids, rets, 0.5, 1.0)
+    )
+    with pytest.raises(ValueError, match="cvar_estimator"):
+        cvar_advantages("quantile", adv, ids, rets, 0.5, 1.0)
 
 
 def test_risk_weighted_advantages_lam_zero_and_dtype() -> None:

@@ -172,7 +172,9 @@ class RiskAwareOnPolicyAlgorithm(OnPolicyAlgorithm):
     :param max_grad_norm: gradient clipping norm
     :param use_sde: generalized state-dependent exploration (gSDE) instead of action noise (Box actions)
     :param sde_sample_freq: draw a new gSDE noise matrix every n steps (-1: only at the start of each rollout)
-    :param chunk_len: truncated-BPTT length (the paper's 8-step history)
+    :param chunk_len: truncated-BPTT length: training sequences of at most this many steps (a divisor of
+        ``n_steps``). 32 by default: the paper's 8-step history learned much slower on the fast lanes (see
+        ``benchmarks/learner_factors.py``); the recurrent state carries the history beyond it either way
     :param cvar_alpha: tail level alpha of CVaR_alpha (Eq. 1), in (0, 1]
     :param cvar_lambda: weight lambda >= 0 of the CVaR term (Eq. 1)
     :param cvar_estimator: the CVaR policy gradient: ``"tail_advantage"`` (the lower tail's own per-step
@@ -227,7 +229,7 @@ class RiskAwareOnPolicyAlgorithm(OnPolicyAlgorithm):
         max_grad_norm: float = 0.5,
         use_sde: bool = False,
         sde_sample_freq: int = -1,
-        chunk_len: int = 8,
+        chunk_len: int = 32,
         cvar_alpha: float = 0.4,
         cvar_lambda: float = 0.95,
         cvar_estimator: str = "tail_advantage",

@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import copy
 import dataclasses
 from collections.abc import Callable, Iterator
 from dataclasses import dataclass
@@ -76,7 +75,9 @@ class CORE(RiskAwareOnPolicyAlgorithm):
     The parameters of :class:`~sb3_core.common.base.RiskAwareOnPolicyAlgorithm` apply, plus:
 
     :param clip_range: PPO clipping of the probability ratio in the surrogate (float or schedule)
-    :param target_kl: epsilon, the trust-region radius of Eq. 3 on the mean KL(pi_theta* || pi_theta_k)
+    :param target_kl: epsilon, the trust-region radius of Eq. 3: after each update the measured mean
+        KL(pi_after || pi_before) over the whole rollout is at most epsilon (backtracking guarantees it). 0.05 by
+        default: 0.02 held the pendulum lane near an untrained policy (``benchmarks/learner_factors.py``)
     :param max_backtracks: halvings of the step toward theta_k before the candidate falls back to theta_k
     :param gate: False is the no-gate ablation (every candidate is committed)
     :param gate_mode: ``"paired"``: pairs from the training rollouts (no extra env steps); ``"separate"``:
@@ -128,9 +129,9 @@ class CORE(RiskAwareOnPolicyAlgorithm):
         max_grad_norm: float = 0.5,
         use_sde: bool = False,
         sde_sample_freq: int = -1,
-        target_kl: float = 0.02,
+        target_kl: float = 0.05,
         max_backtracks: int = 10,
-        chunk_len: int = 8,
+        chunk_len: int = 32,
         cvar_alpha: float = 0.4,
         cvar_lambda: float = 0.95,
         cvar_estimator: str = "tail_advantage",
@@ -360,9 +361,18 @@ class CORE(RiskAwareOnPolicyAlgorithm):
         pairs.record_first_observations(self._raw_obs(obs))
         return obs
 
+    def _policy_copy(self) -> RecurrentEnsemblePolicy:
+        """A new policy of the same class and sizes holding the current weights (``deepcopy`` cannot copy gSDE's
+        exploration matrix, a non-leaf tensor)."""
+        policy = self.policy_class(  # type: ignore[call-arg]
+            self.observation_space, self.action_space, self.lr_schedule, use_sde=self.use_sde, **self.policy_kwargs
+        ).to(self.device)
+        policy.load_state_dict(self.policy.state_dict())
+        return policy  # type: ignore[return-value]
+
     def _acting_policies(self) -> tuple[RecurrentEnsemblePolicy, RecurrentEnsemblePolicy]:
         """Copies of the policy holding the incumbent's and the candidate's actor (the critic is not read)."""
-        acting = self._acting or (copy.deepcopy(self.policy), copy.deepcopy(self.policy))
+        acting = self._acting or (self._policy_copy(), self._policy_copy())
         assert self._incumbent is not None
         for policy, state in zip(acting, (self._incumbent, self._candidate or self._incumbent), strict=True):
             with th.no_grad():
@@ -379,9 +389,15 @@ class CORE(RiskAwareOnPolicyAlgorithm):
         if not self._paired or self._acting is None or self._incumbent is None:
             if self._incumbent is None or not self.gate or self.gate_mode != "separate" or self.gate_every == 1:
                 return super()._act(obs, rnn_states, episode_starts)
-            # Separate mode with gate_every > 1: the rollouts come from the committed policy, not the working copy
+            # Separate mode with gate_every > 1: the committed policy acts, not the working copy (the critic is the
+            # current one)
             self._acting = self._acting_policies()
-            return self._acting[0](obs, rnn_states, episode_starts)
+            dist, pi_state = self._acting[0].actor_step(obs, rnn_states.pi, episode_starts)
+            latent, vf_state = self.policy.critic_step(obs, rnn_states.vf, episode_starts)
+            actions = dist.get_actions()
+            log_probs = dist.log_prob(actions)
+            actions = actions.reshape((-1, *(self.action_space.shape or ())))
+            return actions, self.policy.value_from_latent(latent), log_probs, RNNStates(pi_state, vf_state)
         assert self._pairs is not None and self._noise_rngs is not None
         incumbent, candidate = self._acting
         dist_k, state_k = incumbent.actor_step(obs, rnn_states.pi, episode_starts)

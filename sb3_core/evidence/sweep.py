@@ -128,6 +128,8 @@ class Method:
 METHODS: dict[str, Method] = {
     "core": Method("core"),
     "core_no_gate": Method("core", {"gate": False}),
+    # The first gate design: extra matched gate episodes (capped at 200 steps) after each update
+    "core_separate_gate": Method("core", {"gate_mode": "separate", "gate_horizon": 200}),
     "core_no_robust": Method("core", {"robust": False}),
     "core_no_history": Method("core", {"policy": "MlpPolicy"}),
     "core_no_history_no_gate": Method("core", {"policy": "MlpPolicy", "gate": False}),

@@ -40,7 +40,9 @@ class PPOCVaR(RiskAwareOnPolicyAlgorithm):
     :param sde_sample_freq: draw a new gSDE noise matrix every n steps (-1: only at the start of each rollout)
     :param target_kl: stop the epochs of an update early once the approximate minibatch KL exceeds
         ``1.5 * target_kl`` (SB3's PPO rule); None disables early stopping
-    :param chunk_len: truncated-BPTT length (the paper's 8-step history)
+    :param chunk_len: truncated-BPTT length: training sequences of at most this many steps (a divisor of
+        ``n_steps``). 32 by default: the paper's 8-step history learned much slower on the fast lanes (see
+        ``benchmarks/learner_factors.py``); the recurrent state carries the history beyond it either way
     :param cvar_alpha: tail level alpha of CVaR_alpha (Eq. 1), in (0, 1]
     :param cvar_lambda: weight lambda >= 0 of the CVaR term (Eq. 1); 0 is plain (mean-objective) PPO
     :param cvar_estimator: the CVaR policy-gradient estimator, ``"tail_advantage"`` or ``"tamar"`` (see the base class)
@@ -79,7 +81,7 @@ class PPOCVaR(RiskAwareOnPolicyAlgorithm):
         use_sde: bool = False,
         sde_sample_freq: int = -1,
         target_kl: float | None = None,
-        chunk_len: int = 8,
+        chunk_len: int = 32,
         cvar_alpha: float = 0.4,
         cvar_lambda: float = 0.95,
         cvar_estimator: str = "tail_advantage",
