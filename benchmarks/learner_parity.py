@@ -80,7 +80,8 @@ def method_kwargs(method: str, kwargs: dict[str, Any]) -> tuple[dict[str, Any], 
     if method == "core_no_gate_no_robust":
         kwargs["robust"] = False
     if method == "core_separate":
-        kwargs["gate_mode"] = "separate"
+        # The first design's gate episodes, capped at 200 steps as in the MetaWorld sweeps
+        kwargs.update(gate_mode="separate", gate_horizon=200)
     return kwargs, dropped
 
 

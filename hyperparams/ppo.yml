@@ -4,18 +4,22 @@
 
 # Fast lane: Pendulum-v1 observing (cos, sin) only; 200-step episodes.
 sb3_core/PendulumNoVel-v0: &pendulum
+  # The rollout and optimiser settings of RL-Zoo's tuned ppo_lstm entry for PendulumNoVel-v1, with an MLP
   n_timesteps: !!float 1e5
   policy: 'MlpPolicy'
+  normalize: true
   n_envs: 4
-  n_steps: 256
-  batch_size: 256
+  n_steps: 1024
+  batch_size: 128
   gamma: 0.9
   gae_lambda: 0.95
   learning_rate: !!float 1e-3
   n_epochs: 10
   clip_range: 0.2
   ent_coef: 0.0
-  policy_kwargs: "dict(net_arch=dict(pi=[64, 64], vf=[64, 64]))"
+  use_sde: true
+  sde_sample_freq: 4
+  policy_kwargs: "dict(ortho_init=False, activation_fn=nn.ReLU, net_arch=dict(pi=[64, 64], vf=[64, 64]))"
 sb3_core/PendulumNoVel-Shift-v0: *pendulum
 sb3_core/PendulumNoVel-Shift-Mild-v0: *pendulum
 sb3_core/PendulumNoVel-Shift-Severe-v0: *pendulum
@@ -23,18 +27,20 @@ sb3_core/PendulumNoVel-Shift-CoShift-v0: *pendulum
 
 # Fast lane: CartPole-v1 observing (x, theta) only; 500-step episodes.
 sb3_core/CartPoleNoVel-v0: &cartpole
+  # The rollout and optimiser settings of RL-Zoo's tuned ppo_lstm entry for CartPoleNoVel-v1, with an MLP
   n_timesteps: !!float 1e5
   policy: 'MlpPolicy'
-  n_envs: 4
-  n_steps: 128
+  normalize: true
+  n_envs: 8
+  n_steps: 32
   batch_size: 256
   gamma: 0.98
-  gae_lambda: 0.95
-  learning_rate: !!float 1e-3
-  n_epochs: 10
-  clip_range: 0.2
+  gae_lambda: 0.8
+  learning_rate: lin_0.001
+  n_epochs: 20
+  clip_range: lin_0.2
   ent_coef: 0.0
-  policy_kwargs: "dict(net_arch=dict(pi=[64, 64], vf=[64, 64]))"
+  policy_kwargs: "dict(ortho_init=False, activation_fn=nn.ReLU, net_arch=dict(pi=[64, 64], vf=[64, 64]))"
 sb3_core/CartPoleNoVel-Shift-v0: *cartpole
 sb3_core/CartPoleNoVel-Shift-Mild-v0: *cartpole
 sb3_core/CartPoleNoVel-Shift-Severe-v0: *cartpole

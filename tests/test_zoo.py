@@ -139,7 +139,7 @@ def test_usage_errors() -> None:
 @pytest.mark.parametrize("algo", ALL_FILES)
 def test_yaml_covers_every_id_and_validates(algo: str) -> None:
     import rl_zoo3.exp_manager as exp_manager
-    from rl_zoo3.utils import ALGOS
+    from rl_zoo3.utils import ALGOS, linear_schedule
 
     zoo_plugin.register()
     path = REPO / "hyperparams" / f"{algo}.yml"
@@ -154,8 +154,12 @@ def test_yaml_covers_every_id_and_validates(algo: str) -> None:
         kwargs = {k: v for k, v in entry.items() if k not in zoo_plugin.ZOO_KEYS}
         if isinstance(kwargs.get("policy_kwargs"), str):
             kwargs["policy_kwargs"] = eval(kwargs["policy_kwargs"], vars(exp_manager))
+        for key, value in list(kwargs.items()):
+            if isinstance(value, str) and value.startswith("lin_"):  # as the zoo's _preprocess_schedules does
+                kwargs[key] = linear_schedule(float(value[len("lin_") :]))
         check_constructor_values(source, kwargs, algo_class)
-        assert entry.get("normalize", False) is (env_id in METAWORLD_IDS)
+        # MetaWorld, and the fast lanes at RL-Zoo's tuned recurrent settings, normalise
+        assert entry.get("normalize", False) is True
         if algo == "core":
             assert isinstance(entry["gate_kwargs"], dict)
 
@@ -224,7 +228,7 @@ def test_continue_training(trained: Callable[[str], Path]) -> None:
     assert "Loading pretrained agent" in output
     model = CORE.load(saved_model(folder, "core", run=2))
     assert model.gate_profile.name == "paper" and model.gate_profile.n_seeds == 4
-    assert sum(model.gate_counts.values()) >= 2  # the first run's decisions plus this run's
+    assert model.gate_iteration >= 2  # the first run's iterations plus this run's, gate state carried over
 
 
 def test_zoo_ppo_lstm_on_our_id(tmp_path: Path) -> None:
@@ -359,5 +363,6 @@ def test_fast_lanes_have_entries_in_every_file() -> None:
     for algo in ALL_FILES:
         entries = yaml.safe_load((REPO / "hyperparams" / f"{algo}.yml").read_text())
         for env_id in FAST_LANE_IDS:
-            assert entries[env_id]["n_envs"] == 4
+            # One rollout layout for every method: RL-Zoo's tuned ppo_lstm settings of the lane
+            assert entries[env_id]["n_envs"] == (4 if "Pendulum" in env_id else 8)
             assert entries[env_id]["gamma"] == (0.9 if "Pendulum" in env_id else 0.98)

@@ -95,7 +95,7 @@ def _finish(trial: optuna.Trial, kwargs: dict[str, Any]) -> dict[str, Any]:
     return kwargs
 
 
-def _sample_rollout(trial: optuna.Trial, chunk_lens: tuple[int, ...] = (8, 16)) -> dict[str, Any]:
+def _sample_rollout(trial: optuna.Trial, chunk_lens: tuple[int, ...] = (8, 16, 32)) -> dict[str, Any]:
     """Rollout and optimiser parameters shared by the three algorithms."""
     return {
         "learning_rate": trial.suggest_float("learning_rate", 1e-5, 3e-3, log=True),

@@ -8,14 +8,8 @@ anything after it (CORE's gate).
 from __future__ import annotations
 
 import io
-import multiprocessing.connection
-import os
 import pathlib
-import pickle
-import time
 import warnings
-import zipfile
-import zlib
 from collections.abc import Callable, Iterable
 from copy import deepcopy
 from dataclasses import dataclass
@@ -31,12 +25,33 @@ from stable_baselines3.common.on_policy_algorithm import OnPolicyAlgorithm
 from stable_baselines3.common.policies import BasePolicy
 from stable_baselines3.common.type_aliases import GymEnv, MaybeCallback, Schedule
 from stable_baselines3.common.utils import explained_variance, obs_as_tensor, update_learning_rate
-from stable_baselines3.common.vec_env import SubprocVecEnv, VecEnv, VecEnvWrapper
+from stable_baselines3.common.vec_env import VecEnv
 
 from sb3_core.common import ensemble_math, risk
 from sb3_core.common.buffers import ChunkedDictRolloutBuffer, ChunkedRolloutBuffer, ChunkSamples
+from sb3_core.common.persistence import CheckpointError, atomic_save, checked_load
 from sb3_core.common.policies import MultiInputRecurrentEnsemblePolicy, RecurrentEnsemblePolicy
 from sb3_core.common.segments import segment_returns
+from sb3_core.common.vec_env_guard import (
+    NONFINITE_ENV_MODES,
+    EnvironmentSubprocessError,
+    NonFiniteEnvError,
+    base_vec_env,
+    nonfinite_problems,
+    step_env,
+)
+
+# Re-exported: where users and the checkpoint tools import them from
+__all__ = [
+    "ActorState",
+    "CheckpointError",
+    "CriticFit",
+    "EnvironmentSubprocessError",
+    "NonFiniteEnvError",
+    "NonFiniteError",
+    "RiskAwareOnPolicyAlgorithm",
+]
+_base_vec_env = base_vec_env
 
 SelfRiskAware = TypeVar("SelfRiskAware", bound="RiskAwareOnPolicyAlgorithm")
 T = TypeVar("T")
@@ -66,22 +81,6 @@ class NonFiniteError(FloatingPointError):
     """A loss, gradient or parameter became NaN or infinite during an update."""
 
 
-class CheckpointError(ValueError):
-    """A saved model cannot be read (truncated or corrupted file)."""
-
-
-class NonFiniteEnvError(ValueError):
-    """The environment returned a NaN or infinite observation or reward (``nonfinite_env="raise"``)."""
-
-
-class EnvironmentSubprocessError(RuntimeError):
-    """A ``SubprocVecEnv`` worker died (its env raised, or the process exited) during a rollout."""
-
-
-#: What collect_rollouts does with a NaN or infinite observation or reward from the environment
-NONFINITE_ENV_MODES = ("raise", "skip_update")
-
-
 def clone_optimizer_state(state: dict[str, Any]) -> dict[str, Any]:
     """A copy of an optimiser ``state_dict`` that shares no tensor with it (``state_dict`` returns references
     to the live state, which the next ``step`` changes in place)."""
@@ -103,56 +102,6 @@ def _require_int(name: str, value: Any, minimum: int) -> None:
     """An integer count (numpy integers included, bools not) of at least ``minimum``."""
     is_int = isinstance(value, (int, np.integer)) and not isinstance(value, (bool, np.bool_))
     _require(is_int and value >= minimum, f"{name} must be an integer >= {minimum}, got {value!r}")
-
-
-def _describe(path: str | pathlib.Path | io.BufferedIOBase) -> str:
-    return os.fspath(path) if not isinstance(path, io.BufferedIOBase) else repr(path)
-
-
-def _base_vec_env(env: VecEnv) -> VecEnv:
-    while isinstance(env, VecEnvWrapper):
-        env = env.venv
-    return env
-
-
-def _wait_for_workers(env: SubprocVecEnv, poll_s: float = 0.1) -> None:
-    """Wait until every worker has answered, or raise EOFError as soon as one has died.
-
-    A blocking ``recv`` can wait forever for a dead worker: with the ``fork`` start method its siblings hold
-    copies of its end of the pipe, so no EOF arrives.
-    """
-    pending = list(env.remotes)
-    while pending:
-        ready = set(multiprocessing.connection.wait(pending, timeout=poll_s))
-        pending = [remote for remote in pending if remote not in ready]
-        if pending and any(not process.is_alive() for process in env.processes):
-            raise EOFError("a SubprocVecEnv worker exited without answering")
-
-
-def _shut_down_subprocess_env(env: SubprocVecEnv) -> list[tuple[int, int | None]]:
-    """After a worker died: stop every worker (the env cannot step in lockstep any more) and mark the env
-    closed, so that nothing is left running and a later ``close()`` does not block on a dead pipe.
-
-    :return: ``(index, exit code)`` of the workers that had died on their own
-    """
-    # EOF on the pipe can arrive a moment before the worker's exit status does
-    deadline = time.monotonic() + 2.0
-    while all(p.is_alive() for p in env.processes) and time.monotonic() < deadline:
-        time.sleep(0.01)
-    dead = [(i, p.exitcode) for i, p in enumerate(env.processes) if not p.is_alive()]
-    for process in env.processes:
-        if process.is_alive():
-            process.terminate()
-    for process in env.processes:
-        process.join(timeout=5.0)
-        if process.is_alive():
-            process.kill()
-            process.join()
-    for remote in env.remotes:
-        remote.close()
-    env.waiting = False
-    env.closed = True
-    return dead
 
 
 class RiskAwareOnPolicyAlgorithm(OnPolicyAlgorithm):
@@ -392,28 +341,12 @@ class RiskAwareOnPolicyAlgorithm(OnPolicyAlgorithm):
         exclude: Iterable[str] | None = None,
         include: Iterable[str] | None = None,
     ) -> None:
-        """SB3's ``save``, made atomic: the zip is written to a temporary file in the same folder, flushed to
-        disk, then renamed over ``path``. A save interrupted half-way leaves the previous file intact."""
+        """SB3's ``save``, made atomic (:func:`~sb3_core.common.persistence.atomic_save`): a save interrupted
+        half-way leaves the previous file intact."""
         if isinstance(path, io.BufferedIOBase):
             super().save(path, exclude=exclude, include=include)
             return
-        target = pathlib.Path(path)
-        if target.suffix == "":
-            target = target.with_suffix(".zip")  # as SB3 does
-        target.parent.mkdir(parents=True, exist_ok=True)
-        tmp = target.with_name(f".{target.name}.{os.getpid()}.tmp.zip")
-        try:
-            super().save(tmp, exclude=exclude, include=include)
-            with open(tmp, "rb+") as fh:
-                os.fsync(fh.fileno())
-            os.replace(tmp, target)
-            folder = os.open(target.parent, os.O_RDONLY)
-            try:
-                os.fsync(folder)
-            finally:
-                os.close(folder)
-        finally:
-            tmp.unlink(missing_ok=True)
+        atomic_save(lambda tmp: super(RiskAwareOnPolicyAlgorithm, self).save(tmp, exclude, include), path)
 
     @classmethod
     def load(  # type: ignore[override]
@@ -428,23 +361,10 @@ class RiskAwareOnPolicyAlgorithm(OnPolicyAlgorithm):
     ) -> SelfRiskAware:
         """SB3's ``load``; a truncated or corrupted file raises one :class:`CheckpointError` naming it, an env
         whose spaces differ from the model's a ValueError that says so before anything is built."""
-        try:
-            return super().load(path, env, device, custom_objects, print_system_info, force_reset, **kwargs)
-        except (ValueError, zipfile.BadZipFile, EOFError, pickle.UnpicklingError, zlib.error, RuntimeError) as error:
-            if isinstance(error, ValueError) and "spaces do not match" in str(error):
-                # SB3's check_for_correct_spaces: "Observation spaces do not match: <saved> != <given>"
-                raise ValueError(
-                    f"cannot load {_describe(path)} with this env: {error} (the model's space comes first). Pass an "
-                    "env with the spaces the model was trained on: the same env id and the same wrappers (velocity "
-                    "removal, frame stacking, action rescaling)"
-                ) from error
-            # SB3 turns a damaged zip into ValueError(...) from BadZipFile; other ValueErrors are not about the file
-            if isinstance(error, ValueError) and not isinstance(error.__cause__, zipfile.BadZipFile):
-                raise
-            raise CheckpointError(
-                f"cannot load {_describe(path)}: the checkpoint is truncated or corrupted ({type(error).__name__}: "
-                f"{error})"
-            ) from error
+        load = super().load
+        return checked_load(
+            lambda: load(path, env, device, custom_objects, print_system_info, force_reset, **kwargs), path
+        )
 
     def _get_torch_save_params(self) -> tuple[list[str], list[str]]:
         return ["policy", "policy.optimizer", "policy.critic_optimizer"], []
@@ -560,24 +480,7 @@ class RiskAwareOnPolicyAlgorithm(OnPolicyAlgorithm):
 
     def _step_env(self, env: VecEnv, actions: np.ndarray) -> Any:
         """``env.step``; a ``SubprocVecEnv`` worker that died becomes one clear error naming it."""
-        base = _base_vec_env(env)
-        try:
-            if not isinstance(base, SubprocVecEnv):
-                return env.step(actions)
-            env.step_async(actions)
-            _wait_for_workers(base)
-            return env.step_wait()
-        except (EOFError, BrokenPipeError, ConnectionResetError) as error:
-            if not isinstance(base, SubprocVecEnv):
-                raise
-            dead = _shut_down_subprocess_env(base)
-            which = ", ".join(f"{i} (exit code {code})" for i, code in dead) or "unknown"
-            raise EnvironmentSubprocessError(
-                f"environment subprocess died during step at timestep {self.num_timesteps}: env index {which}. If "
-                "its env raised, the worker printed the original exception (type, message, traceback) on stderr "
-                "above. The remaining workers were stopped and the env is closed; the policy is the one before "
-                f"this rollout ({type(error).__name__}: {error})"
-            ) from error
+        return step_env(env, actions, self.num_timesteps)
 
     def _check_env_output(self, new_obs: Any, rewards: np.ndarray, infos: list[dict[str, Any]], step: int) -> bool:
         """Find NaN or infinite observations and rewards of this step; raise or flag the rollout
@@ -585,33 +488,7 @@ class RiskAwareOnPolicyAlgorithm(OnPolicyAlgorithm):
 
         :return: whether something was non-finite (only with ``"skip_update"``; ``"raise"`` raises)
         """
-        parts = list(new_obs.values()) if isinstance(new_obs, dict) else [new_obs]
-        terminals = [info["terminal_observation"] for info in infos if info.get("terminal_observation") is not None]
-        # The common case in one vectorised check per array; the per-env loop only runs to name the culprits
-        if (
-            np.isfinite(rewards).all()
-            and all(np.isfinite(part).all() for part in parts)
-            and not any(
-                not np.isfinite(part).all()
-                for terminal in terminals
-                for part in (terminal.values() if isinstance(terminal, dict) else [terminal])
-            )
-        ):
-            return False
-        problems = []
-        for idx in range(len(rewards)):
-            what = []
-            if any(not np.isfinite(np.asarray(part[idx], dtype=np.float64)).all() for part in parts):
-                what.append("observation")
-            terminal = infos[idx].get("terminal_observation")
-            if terminal is not None:
-                terminal_parts = list(terminal.values()) if isinstance(terminal, dict) else [terminal]
-                if any(not np.isfinite(np.asarray(part, dtype=np.float64)).all() for part in terminal_parts):
-                    what.append("terminal observation")
-            if not np.isfinite(rewards[idx]):
-                what.append(f"reward ({rewards[idx]})")
-            if what:
-                problems.append(f"env index {idx}: non-finite {' and '.join(what)}")
+        problems = nonfinite_problems(new_obs, rewards, infos)
         if not problems:
             return False
         message = (
