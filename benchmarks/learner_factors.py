@@ -27,6 +27,7 @@ FACTORS: dict[str, tuple[str, dict[str, Any]]] = {
     "chunk_len_rollout": ("core_no_gate", {"chunk_len": "n_steps"}),
     "tamar": ("core_no_gate", {"cvar_estimator": "tamar"}),
     "no_cvar": ("core_no_gate", {"cvar_lambda": 0.0}),
+    "cvar_lambda_0.25": ("core_no_gate", {"cvar_lambda": 0.25}),
     "no_uncertainty_penalty": ("core_no_gate", {"uncertainty_coef": 0.0}),
     "no_trust_region": ("core_no_gate", {"target_kl": 10.0}),
     "target_kl_0.02": ("core_no_gate", {"target_kl": 0.02}),

@@ -61,7 +61,21 @@ def _settings(entry: dict[str, Any]) -> tuple[dict[str, Any], dict[str, Any]]:
     return zoo, kwargs
 
 
-def method_kwargs(method: str, kwargs: dict[str, Any]) -> tuple[dict[str, Any], list[str]]:
+#: CORE's own lane settings that the zoo's RecurrentPPO entry has no counterpart for, from hyperparams/core.yml
+CORE_LANE_KEYS = ("chunk_len", "target_kl", "gate_mode", "gate_profile", "gate_kwargs", "gate_horizon")
+
+
+def core_lane_settings(lane: str) -> dict[str, Any]:
+    """CORE's entry of ``lane`` in this repository's hyperparams/core.yml, restricted to CORE_LANE_KEYS."""
+    import yaml
+
+    path = os.path.join(os.path.dirname(os.path.abspath(__file__)), "..", "hyperparams", "core.yml")
+    with open(path) as fh:
+        entry = yaml.safe_load(fh)[f"sb3_core/{lane}-v0"]
+    return {k: entry[k] for k in CORE_LANE_KEYS if k in entry}
+
+
+def method_kwargs(method: str, kwargs: dict[str, Any], lane: str | None = None) -> tuple[dict[str, Any], list[str]]:
     """Constructor kwargs of ``method`` from the zoo's RecurrentPPO kwargs, and the keys it does not take."""
     kwargs = {**kwargs, "policy_kwargs": dict(kwargs.get("policy_kwargs", {}))}
     dropped: list[str] = []
@@ -75,6 +89,8 @@ def method_kwargs(method: str, kwargs: dict[str, Any]) -> tuple[dict[str, Any], 
     # CORE: a separate critic encoder is its only layout (the zoo's enable_critic_lstm=True)
     if kwargs["policy_kwargs"].pop("enable_critic_lstm", True) is not True:
         dropped.append("policy_kwargs.enable_critic_lstm")
+    if lane is not None:
+        kwargs.update(core_lane_settings(lane))
     if method.startswith("core_no_gate"):
         kwargs["gate"] = False
     if method == "core_no_gate_no_robust":
@@ -111,7 +127,7 @@ def run_one(
 
     env_id = fast_lane_id(lane, VARIANTS[variant])
     zoo, base_kwargs = _settings(zoo_entry(lane))
-    kwargs, dropped = method_kwargs(method, base_kwargs)
+    kwargs, dropped = method_kwargs(method, base_kwargs, lane)
     kwargs.update(overrides or {})
     if kwargs.get("chunk_len") == "n_steps":
         kwargs["chunk_len"] = kwargs["n_steps"]  # one sequence per env and rollout, cut only at episode starts

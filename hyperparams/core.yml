@@ -63,6 +63,8 @@ sb3_core/CartPoleNoVel-v0: &cartpole
   gate_mode: 'paired'
   gate_profile: 'default'
   gate_kwargs: {n_seeds: 4, threshold_rule: anchored, z_yellow: 1.0, z_green: 0.0}
+  # Pairs scored on their first 128 steps: a window of pairs lasts 4 rollouts at most, not 16 (500-step episodes)
+  gate_horizon: 128
   policy_kwargs: "dict(ortho_init=False, activation_fn=nn.ReLU, lstm_hidden_size=64, net_arch=dict(pi=[64], vf=[64]))"
 sb3_core/CartPoleNoVel-Shift-v0: *cartpole
 sb3_core/CartPoleNoVel-Shift-Mild-v0: *cartpole

@@ -14,7 +14,7 @@ from stable_baselines3.common.vec_env import DummyVecEnv, VecNormalize
 
 import sb3_core.envs  # noqa: F401  (registers the lanes)
 from sb3_core import CORE, GateCallback
-from sb3_core.common.gate import get_gate_profile, has_evidence
+from sb3_core.common.gate import GateDecision, get_gate_profile, has_evidence, no_evidence_decision
 from sb3_core.common.pairing import CANDIDATE, INCUMBENT, MatchedPairs
 
 LANE = "sb3_core/CartPoleNoVel-Shift-v0"
@@ -121,6 +121,13 @@ def test_unmatched_first_observations_are_counted() -> None:
     assert pairs.take().unmatched == 1
 
 
+def test_no_evidence_decision_falls_back_to_the_surrogate() -> None:
+    assert no_evidence_decision(0.3) == GateDecision.PROMOTE
+    assert no_evidence_decision(0.0) == GateDecision.MONITOR
+    assert no_evidence_decision(-1.0) == GateDecision.MONITOR
+    assert no_evidence_decision(float("nan")) == GateDecision.MONITOR
+
+
 def test_has_evidence() -> None:
     assert not has_evidence([0.0, 0.0, 0.0, 0.0])
     assert not has_evidence([3.0])  # one pair: no standard error
@@ -220,7 +227,7 @@ def test_ties_never_roll_back_and_learning_moves_on() -> None:
     model.learn(12_000, callback=recorder)
     counts = collections.Counter((r.decision, r.reason) for r in recorder.records)
     tied = [r for r in recorder.records if r.base_score == 0 and r.standard_error == 0]
-    assert tied and all(r.decision == "monitor" and r.reason == "no_evidence" for r in tied)
+    assert tied and all(r.decision != "rollback" and r.reason == "no_evidence" for r in tied)
     assert counts[("promote", "gate")] >= 1
     assert model.pivot_scale >= model.pivot_min_scale
 

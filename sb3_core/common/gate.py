@@ -626,3 +626,15 @@ def has_evidence(deltas: ArrayLike, min_pairs: int = 2) -> bool:
         raise ValueError(f"min_pairs must be >= 1, got {min_pairs}")
     d = np.asarray(deltas, dtype=np.float64).reshape(-1)
     return bool(d.size >= min_pairs and np.any(d != 0.0))
+
+
+def no_evidence_decision(surrogate_gain: float) -> GateDecision:
+    """The decision when the pairs carry no evidence (:func:`has_evidence` is False): the surrogate decides.
+
+    Every pair tied (or too few pairs): the candidate did no worse than the incumbent on any matched episode.
+    It is promoted when its own surrogate predicts a gain (Eq. 4's ``Delta^sur > 0``, a step that already met the
+    trust region of Eq. 3), otherwise the incumbent stays (monitor). Never a rollback: a rollback needs evidence
+    of a loss. Without this, ties at a ceiling (both sides solve every pair) would keep the first policy that
+    reaches it as the incumbent for good.
+    """
+    return GateDecision.PROMOTE if math.isfinite(surrogate_gain) and surrogate_gain > 0.0 else GateDecision.MONITOR

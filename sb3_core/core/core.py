@@ -563,9 +563,9 @@ class CORE(RiskAwareOnPolicyAlgorithm):
             decision, reason = scores.decision.value, "gate"
             self.gate_window.push(scores.observed_score)
         else:
-            # Every pair tied: nothing says the candidate is worse, nor better. The incumbent stays, nothing is
-            # pivoted, and the working actor, which kept learning, is the next candidate
-            decision, reason = "monitor", "no_evidence"
+            # Every pair tied: nothing says the candidate is worse. Its surrogate decides (promote on a predicted
+            # gain, else monitor), never a rollback; the window of past scores is left as it is
+            decision, reason = gate_math.no_evidence_decision(self._candidate_gain).value, "no_evidence"
 
         # Algorithm 1's invariants: only promote commits theta*; monitor and rollback keep theta_k
         if decision == "promote":
@@ -711,7 +711,7 @@ class CORE(RiskAwareOnPolicyAlgorithm):
             decision, reason = scores.decision.value, "gate"
             self.gate_window.push(scores.observed_score)
         else:
-            decision, reason = "monitor", "no_evidence"
+            decision, reason = gate_math.no_evidence_decision(step.surrogate_gain).value, "no_evidence"
 
         # Algorithm 1's invariants: only promote commits theta*; monitor / rollback keep theta_k
         if decision == "promote":
