@@ -10,9 +10,10 @@ import numpy as np
 import pytest
 import torch as th
 from gymnasium import spaces
+from recorders import Recorder
 from toy_envs import TwoArmedBandit, safe_arm_probability
 
-from sb3_core import CORE, GateCallback, GateLogCallback, StopOnRollbacksCallback
+from sb3_core import CORE, GateLogCallback, StopOnRollbacksCallback
 from sb3_core.common.callbacks import read_gate_log
 from sb3_core.common.gate import get_gate_profile
 from sb3_core.common.matched import run_matched_episodes, trajectory_uncertainty
@@ -22,16 +23,6 @@ FAST = dict(n_steps=64, batch_size=64, n_epochs=2, seed=0, policy_kwargs=dict(rn
 # Short gate episodes keep each decision cheap in tests
 # (fresh seeds at every decision, so that each one costs the same: 2 x 2 seeds x 20 steps)
 FAST_GATE = dict(gate_mode="separate", gate_horizon=20, gate_kwargs=dict(n_seeds=2), gate_seed_refresh="always")
-
-
-class Recorder(GateCallback):
-    def __init__(self) -> None:
-        super().__init__()
-        self.records = []
-
-    def _on_gate_decision(self, record) -> bool:
-        self.records.append(record)
-        return True
 
 
 def actor_snapshot(model: CORE) -> tuple[list[th.Tensor], dict]:

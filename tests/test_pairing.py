@@ -9,26 +9,17 @@ import numpy as np
 import pytest
 import torch as th
 from gymnasium import spaces
+from recorders import Recorder
 from stable_baselines3.common.env_util import make_vec_env
 from stable_baselines3.common.vec_env import DummyVecEnv, VecNormalize
 
 import sb3_core.envs  # noqa: F401  (registers the lanes)
-from sb3_core import CORE, GateCallback
+from sb3_core import CORE
 from sb3_core.common.gate import GateDecision, get_gate_profile, has_evidence, no_evidence_decision
 from sb3_core.common.pairing import CANDIDATE, INCUMBENT, MatchedPairs
 
 LANE = "sb3_core/CartPoleNoVel-Shift-v0"
 SMALL = dict(n_steps=32, batch_size=64, n_epochs=2, seed=0, policy_kwargs=dict(rnn_hidden_size=16))
-
-
-class Recorder(GateCallback):
-    def __init__(self) -> None:
-        super().__init__()
-        self.records = []
-
-    def _on_gate_decision(self, record) -> bool:
-        self.records.append(record)
-        return True
 
 
 # ---------------------------------------------------------------------------------------------- bookkeeping

@@ -256,15 +256,7 @@ def tail_weighted_advantages(
     theta), which is the approximation it makes. Outside the tail the advantages are unchanged; the expected
     weight is ``1 + lam``, and the sign of every advantage is kept.
 
-    Args:
-        advantages: per-step advantages, any shape.
-        trajectory_ids: integer array of the same shape; each entry indexes ``trajectory_returns``.
-        trajectory_returns: 1-D array of per-trajectory returns ``R_i``.
-        alpha: CVaR tail level in ``(0, 1]``.
-        lam: risk weight ``lambda >= 0``; ``lam = 0`` returns a copy of ``advantages``.
-
-    Returns:
-        Array of ``advantages``' shape (its float dtype, float64 for non-float input).
+    Arguments, result and errors as :func:`risk_weighted_advantages`.
     """
     adv, ids, rets = _check_trajectory_arrays(advantages, trajectory_ids, trajectory_returns)
     alpha = validate_alpha(alpha)

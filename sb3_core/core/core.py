@@ -559,13 +559,7 @@ class CORE(RiskAwareOnPolicyAlgorithm):
             self.gate_window,
             self.gate_profile,
         )
-        if gate_math.has_evidence(pairs.candidate_returns - pairs.incumbent_returns):
-            decision, reason = scores.decision.value, "gate"
-            self.gate_window.push(scores.observed_score)
-        else:
-            # Every pair tied: nothing says the candidate is worse. Its surrogate decides (promote on a predicted
-            # gain, else monitor), never a rollback; the window of past scores is left as it is
-            decision, reason = gate_math.no_evidence_decision(self._candidate_gain).value, "no_evidence"
+        decision, reason = self._decide(scores, pairs.candidate_returns - pairs.incumbent_returns, self._candidate_gain)
 
         # Algorithm 1's invariants: only promote commits theta*; monitor and rollback keep theta_k
         if decision == "promote":
@@ -600,6 +594,17 @@ class CORE(RiskAwareOnPolicyAlgorithm):
         if pairs.unmatched:
             self.logger.record("gate/unmatched_pairs", pairs.unmatched)
         return True
+
+    def _decide(self, scores: gate_math.GateScores, deltas: np.ndarray, surrogate_gain: float) -> tuple[str, str]:
+        """Eq. 7's decision on the pairs' scores, or, without evidence (every pair tied), the surrogate's: promote
+        on a predicted gain, else monitor, never a rollback. Only scored decisions enter the window of Eqs. 8-9.
+
+        :return: the decision and its reason (``"gate"`` or ``"no_evidence"``)
+        """
+        if not gate_math.has_evidence(deltas):
+            return gate_math.no_evidence_decision(surrogate_gain).value, "no_evidence"
+        self.gate_window.push(scores.observed_score)
+        return scores.decision.value, "gate"
 
     def _blend(self, incumbent: ActorState, candidate: ActorState) -> ActorState:
         """The ``blend`` monitor mode: theta_k + blend_coef (theta* - theta_k), with the incumbent's optimiser."""
@@ -707,11 +712,7 @@ class CORE(RiskAwareOnPolicyAlgorithm):
             self.gate_window,
             self.gate_profile,
         )
-        if gate_math.has_evidence(candidate.returns - incumbent.returns):
-            decision, reason = scores.decision.value, "gate"
-            self.gate_window.push(scores.observed_score)
-        else:
-            decision, reason = gate_math.no_evidence_decision(step.surrogate_gain).value, "no_evidence"
+        decision, reason = self._decide(scores, candidate.returns - incumbent.returns, step.surrogate_gain)
 
         # Algorithm 1's invariants: only promote commits theta*; monitor / rollback keep theta_k
         if decision == "promote":
