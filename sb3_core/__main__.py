@@ -23,7 +23,7 @@ def _format_row(row: dict) -> str:
     return (
         f"{row['iteration']:>4} {row['timesteps']:>8} {row['decision']:>9} {f(row['base_score']):>8} "
         f"{f(row['total_penalty']):>8} {f(row['observed_score']):>8} {f(row['tau_yellow']):>8} "
-        f"{f(row['tau_green']):>8} {row['pivot_scale']:>6.3f}"
+        f"{f(row['tau_green']):>8} {row['pivot_scale']:>6.3f} {row.get('n_pairs', 0):>5} {row['reason']}"
     )
 
 
@@ -39,19 +39,26 @@ def demo(args: argparse.Namespace) -> int:
     th.set_num_threads(1)
     os.makedirs(args.log_dir, exist_ok=True)
     log_path = os.path.join(args.log_dir, "gate.jsonl")
-    # The settings of benchmarks/learning_pendulum.py (4 envs, RL-Zoo's PendulumNoVel recipe without gSDE)
-    env = make_vec_env(args.env, n_envs=4, seed=args.seed)
+    # The pendulum lane's entry of hyperparams/core.yml: RL-Zoo's tuned ppo_lstm settings of PendulumNoVel
+    from stable_baselines3.common.vec_env import VecNormalize
+    from torch import nn
+
+    env = VecNormalize(make_vec_env(args.env, n_envs=4, seed=args.seed), gamma=0.9)
     model = CORE(
         args.policy,
         env,
-        n_steps=256,
-        batch_size=256,
+        n_steps=1024,
+        batch_size=128,
         gamma=0.9,
         learning_rate=1e-3,
+        use_sde=True,
+        sde_sample_freq=4,
         seed=args.seed,
         verbose=0,
         tensorboard_log=os.path.join(args.log_dir, "tb"),
-        policy_kwargs=dict(lstm_hidden_size=64, net_arch=dict(pi=[64], vf=[64])),
+        policy_kwargs=dict(
+            ortho_init=False, activation_fn=nn.ReLU, lstm_hidden_size=64, net_arch=dict(pi=[64], vf=[64])
+        ),
     )
     print(f"Training CORE ({args.policy}) on {args.env} for {args.timesteps} env steps (gate steps included)")
     start = time.perf_counter()
@@ -59,7 +66,7 @@ def demo(args: argparse.Namespace) -> int:
     elapsed = time.perf_counter() - start
     rows = read_gate_log(log_path)
     print(f"\nGate decisions ({log_path}):")
-    print("iter    steps  decision     base  penalty observed  tau_yel  tau_grn  pivot")
+    print("iter    steps  decision     base  penalty observed  tau_yel  tau_grn  pivot pairs reason")
     for row in rows:
         print(_format_row(row))
     counts = model.gate_counts
@@ -71,7 +78,8 @@ def demo(args: argparse.Namespace) -> int:
         f"{elapsed:.0f} s"
     )
     seeds = list(range(10_000, 10_000 + args.eval_seeds))
-    (result,) = matched_evaluate(model, args.env, seeds, deterministic=True)
+    env.training = False  # the final observation statistics, frozen
+    (result,) = matched_evaluate(model, args.env, seeds, deterministic=True, obs_normalizer=env.normalize_obs)
     returns = result.returns
     print(
         f"Final policy on {len(seeds)} held-out matched seeds: mean {np.mean(returns):.1f}, "

@@ -409,6 +409,22 @@ def sample_with_noise(distribution: Distribution, noise: th.Tensor) -> th.Tensor
     raise ValueError(f"common-random-number sampling is not supported for {type(distribution).__name__}")
 
 
+def gsde_with_noise(distribution: StateDependentNoiseDistribution, log_std: th.Tensor, noise: th.Tensor) -> th.Tensor:
+    """A gSDE draw with given exploration noise: ``mean + latent_sde (std * Z)``, one matrix ``Z`` per row.
+
+    SB3's gSDE draws one exploration matrix ``std * Z`` per env every ``sde_sample_freq`` steps; passing the same
+    standard-normal ``Z`` (batch, latent_sde_dim, action_dim) to two policies gives them common random numbers.
+
+    :param distribution: the distribution of this step (after ``proba_distribution``, which holds the latent)
+    :param log_std: the policy's ``log_std`` (the scale of the exploration matrices)
+    :param noise: standard-normal ``Z``
+    """
+    std = distribution.get_std(log_std)
+    latent = distribution._latent_sde  # set by proba_distribution for this step's batch
+    assert latent is not None
+    return distribution.distribution.mean + th.bmm(latent.unsqueeze(1), std * noise).squeeze(1)
+
+
 class MultiInputRecurrentEnsemblePolicy(RecurrentEnsemblePolicy):
     """:class:`RecurrentEnsemblePolicy` for Dict observations (``CombinedExtractor`` by default)."""
 

@@ -27,7 +27,7 @@ from sb3_core.common.base import (
 )
 from sb3_core.common.matched import MatchedEnvPool, MatchedEpisodes, run_matched_episodes, trajectory_uncertainty
 from sb3_core.common.pairing import CANDIDATE, MatchedPairs
-from sb3_core.common.policies import RecurrentEnsemblePolicy, sample_with_noise
+from sb3_core.common.policies import RecurrentEnsemblePolicy, gsde_with_noise, sample_with_noise
 from sb3_core.common.records import GateRecord
 
 SelfCORE = TypeVar("SelfCORE", bound="CORE")
@@ -289,6 +289,8 @@ class CORE(RiskAwareOnPolicyAlgorithm):
             self._incumbent_cache: MatchedEpisodes | None = None
         # Runtime only, never saved
         self._acting: tuple[RecurrentEnsemblePolicy, RecurrentEnsemblePolicy] | None = None
+        self._rollout_step = 0
+        self._sde_noise: th.Tensor | None = None
         self._gate_pool: MatchedEnvPool | None = None
         self._callback_root: BaseCallback | None = None
         self._stop_requested = False
@@ -306,7 +308,7 @@ class CORE(RiskAwareOnPolicyAlgorithm):
             self._incumbent_cache = None
 
     def _excluded_save_params(self) -> list[str]:
-        return [*super()._excluded_save_params(), "_acting", "_gate_pool", "_callback_root"]
+        return [*super()._excluded_save_params(), "_acting", "_gate_pool", "_callback_root", "_sde_noise"]
 
     def _restore_committed_policy(self) -> None:
         # An error in the middle of learn() leaves a working copy or a candidate loaded: theta_k is what stays
@@ -343,6 +345,8 @@ class CORE(RiskAwareOnPolicyAlgorithm):
             self._incumbent = self.actor_state()
         if not self._paired:
             return
+        self._rollout_step = 0
+        self._sde_noise = None  # drawn anew at the start of a rollout, as SB3 resets gSDE's noise
         pairs = self._matched_pairs(env.num_envs)
         pairs.begin_rollout()
         if pairs.reset_pending:
@@ -357,6 +361,7 @@ class CORE(RiskAwareOnPolicyAlgorithm):
         seeds = pairs.matched_reset()
         obs = _reset_with_seeds(env, seeds)
         self._noise_rngs = [np.random.default_rng(pairs.noise_seed(s)) for s in seeds]
+        self._sde_noise = None
         self.matched_resets += 1
         pairs.record_first_observations(self._raw_obs(obs))
         return obs
@@ -404,16 +409,30 @@ class CORE(RiskAwareOnPolicyAlgorithm):
         dist_c, state_c = candidate.actor_step(obs, rnn_states.pi, episode_starts)
         latent, vf_state = self.policy.critic_step(obs, rnn_states.vf, episode_starts)
         values = self.policy.value_from_latent(latent)
-        draw = "random" if self._discrete else "standard_normal"
-        noise = np.stack([getattr(rng, draw)(self._noise_size) for rng in self._noise_rngs])
-        noise_t = th.as_tensor(noise, dtype=th.float32, device=self.device)
-        actions_k, actions_c = sample_with_noise(dist_k, noise_t), sample_with_noise(dist_c, noise_t)
+        if self.use_sde:
+            # gSDE: one exploration matrix per env, redrawn every sde_sample_freq steps, the same within a pair
+            if self._sde_noise is None or (self.sde_sample_freq > 0 and self._rollout_step % self.sde_sample_freq == 0):
+                self._sde_noise = self._draw_sde_noise(incumbent)
+            actions_k = gsde_with_noise(dist_k, incumbent.log_std, self._sde_noise)  # type: ignore[arg-type]
+            actions_c = gsde_with_noise(dist_c, candidate.log_std, self._sde_noise)  # type: ignore[arg-type]
+        else:
+            draw = "random" if self._discrete else "standard_normal"
+            noise = np.stack([getattr(rng, draw)(self._noise_size) for rng in self._noise_rngs])
+            noise_t = th.as_tensor(noise, dtype=th.float32, device=self.device)
+            actions_k, actions_c = sample_with_noise(dist_k, noise_t), sample_with_noise(dist_c, noise_t)
         is_candidate = th.as_tensor(self._pairs.roles == CANDIDATE, device=self.device)
         actions = th.where(is_candidate.view(-1, *([1] * (actions_k.dim() - 1))), actions_c, actions_k)
         log_probs = th.where(is_candidate, dist_c.log_prob(actions), dist_k.log_prob(actions))
         pi_state = tuple(th.where(is_candidate.view(1, -1, 1), c, k) for c, k in zip(state_c, state_k, strict=True))
         actions = actions.reshape((-1, *(self.action_space.shape or ())))
         return actions, values, log_probs, RNNStates(pi_state, vf_state)
+
+    def _draw_sde_noise(self, policy: RecurrentEnsemblePolicy) -> th.Tensor:
+        """Standard-normal gSDE exploration noise, (n_envs, latent_sde_dim, action_dim), from each env's stream."""
+        assert self._noise_rngs is not None
+        shape = tuple(policy.log_std.shape)
+        noise = np.stack([rng.standard_normal(shape) for rng in self._noise_rngs])
+        return th.as_tensor(noise, dtype=th.float32, device=self.device)
 
     @property
     def _discrete(self) -> bool:
@@ -433,6 +452,7 @@ class CORE(RiskAwareOnPolicyAlgorithm):
         each episode of a pair starts from its seed."""
         if not self._paired or self._pairs is None:
             return new_obs
+        self._rollout_step += 1
         pairs = self._pairs
         vec_normalize = self.get_vec_normalize_env()
         raw_rewards = vec_normalize.get_original_reward() if vec_normalize is not None else rewards
@@ -440,6 +460,7 @@ class CORE(RiskAwareOnPolicyAlgorithm):
         if reseed is not None:
             new_obs = _reset_with_seeds(env, [reseed])
             self._noise_rngs = [np.random.default_rng(pairs.noise_seed(reseed))]
+            self._sde_noise = None
             pairs.record_first_observations(self._raw_obs(new_obs))
         elif pairs.reset_pending and self._candidate is not None and pos + 1 < self.n_steps:
             # The next window of pairs for the same candidate starts now rather than at the next rollout
