@@ -30,7 +30,15 @@ import numpy as np
 
 LANES = {"CartPoleNoVel": "CartPoleNoVel-v1", "PendulumNoVel": "PendulumNoVel-v1"}
 VARIANTS = {"nominal": None, "moderate": "Shift"}
-METHODS = ("recurrent_ppo", "recurrent_ppo_no_sde", "core_no_gate", "core_no_gate_no_robust", "core", "core_separate")
+METHODS = (
+    "recurrent_ppo",
+    "recurrent_ppo_no_sde",
+    "core_no_gate",
+    "core_no_gate_no_robust",
+    "core",
+    "core_lane_no_gate",
+    "core_separate",
+)
 #: RecurrentPPO's own default where the zoo entry leaves batch_size out
 RECURRENT_PPO_BATCH_SIZE = 128
 
@@ -62,17 +70,19 @@ def _settings(entry: dict[str, Any]) -> tuple[dict[str, Any], dict[str, Any]]:
 
 
 #: CORE's own lane settings that the zoo's RecurrentPPO entry has no counterpart for, from hyperparams/core.yml
-CORE_LANE_KEYS = ("chunk_len", "target_kl", "gate_mode", "gate_profile", "gate_kwargs", "gate_horizon")
+CORE_LANE_KEYS = ("chunk_len", "target_kl")
+#: ... and the ones the gated arms (and their no-gate partner, core_lane_no_gate) take as well
+GATE_LANE_KEYS = ("use_sde", "sde_sample_freq", "gate_mode", "gate_profile", "gate_kwargs", "gate_horizon")
 
 
-def core_lane_settings(lane: str) -> dict[str, Any]:
-    """CORE's entry of ``lane`` in this repository's hyperparams/core.yml, restricted to CORE_LANE_KEYS."""
+def core_lane_settings(lane: str, keys: tuple[str, ...] = CORE_LANE_KEYS) -> dict[str, Any]:
+    """CORE's entry of ``lane`` in this repository's hyperparams/core.yml, restricted to ``keys``."""
     import yaml
 
     path = os.path.join(os.path.dirname(os.path.abspath(__file__)), "..", "hyperparams", "core.yml")
     with open(path) as fh:
         entry = yaml.safe_load(fh)[f"sb3_core/{lane}-v0"]
-    return {k: entry[k] for k in CORE_LANE_KEYS if k in entry}
+    return {k: entry[k] for k in keys if k in entry}
 
 
 def method_kwargs(method: str, kwargs: dict[str, Any], lane: str | None = None) -> tuple[dict[str, Any], list[str]]:
@@ -90,8 +100,11 @@ def method_kwargs(method: str, kwargs: dict[str, Any], lane: str | None = None) 
     if kwargs["policy_kwargs"].pop("enable_critic_lstm", True) is not True:
         dropped.append("policy_kwargs.enable_critic_lstm")
     if lane is not None:
-        kwargs.update(core_lane_settings(lane))
-    if method.startswith("core_no_gate"):
+        gated_lane = method in ("core", "core_lane_no_gate", "core_separate")
+        kwargs.update(core_lane_settings(lane, CORE_LANE_KEYS + (GATE_LANE_KEYS if gated_lane else ())))
+        if gated_lane and not kwargs.get("use_sde", False):
+            kwargs.pop("sde_sample_freq", None)
+    if method.startswith("core_no_gate") or method == "core_lane_no_gate":
         kwargs["gate"] = False
     if method == "core_no_gate_no_robust":
         kwargs["robust"] = False

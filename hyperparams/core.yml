@@ -24,8 +24,9 @@ sb3_core/PendulumNoVel-v0: &pendulum
   n_epochs: 10
   clip_range: 0.2
   ent_coef: 0.0
-  use_sde: true
-  sde_sample_freq: 4
+  # No gSDE (the zoo's entry has it): with the paired gate it learned far slower on this lane (seed 1, 100k:
+  # -763 against -198 without; benchmarks/learner_parity.py), without the gate it made no difference
+  use_sde: false
   target_kl: 0.05
   chunk_len: 32
   cvar_alpha: 0.4
