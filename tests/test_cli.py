@@ -8,6 +8,7 @@ import sys
 
 
 def test_demo_trains_and_prints_the_gate_decisions(tmp_path) -> None:
+    # Three iterations of the pendulum lane (4 x 1024 steps): the first installs a candidate, two decide
     out = subprocess.run(
         [
             sys.executable,
@@ -15,7 +16,7 @@ def test_demo_trains_and_prints_the_gate_decisions(tmp_path) -> None:
             "sb3_core",
             "demo",
             "--timesteps",
-            "3000",
+            "9000",
             "--eval-seeds",
             "2",
             "--log-dir",

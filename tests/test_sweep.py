@@ -105,7 +105,8 @@ def test_sweep_writes_one_complete_result_per_run_and_resumes(tmp_path):
     assert core["status"] == "ok" and core["algo"] == "CORE" and core["task"] == TASK
     steps = core["env_steps"]
     # The paired gate judges on the training rollouts: no env step of its own
-    assert steps["total"] == steps["train"] + steps["gate"] and steps["gate"] == 0 and steps["train"] == 1024
+    # One rollout of the lane's entry (4 envs x 1024 steps) covers the 512-step budget
+    assert steps["total"] == steps["train"] + steps["gate"] and steps["gate"] == 0 and steps["train"] == 4096
     assert core["eval"]["seeds"] == [sweep.EVAL_SEED_BASE, sweep.EVAL_SEED_BASE + 1]
     returns = core["eval"]["presets"]["nominal"]["returns"]
     assert core["mean_return"] == pytest.approx(sum(returns) / 2)

@@ -369,9 +369,13 @@ class CORE(RiskAwareOnPolicyAlgorithm):
     def _policy_copy(self) -> RecurrentEnsemblePolicy:
         """A new policy of the same class and sizes holding the current weights (``deepcopy`` cannot copy gSDE's
         exploration matrix, a non-leaf tensor)."""
-        policy = self.policy_class(  # type: ignore[call-arg]
-            self.observation_space, self.action_space, self.lr_schedule, use_sde=self.use_sde, **self.policy_kwargs
-        ).to(self.device)
+        # Building a policy draws its initial weights: the run's torch generator must not see it (a resumed run
+        # builds the copies at another point than the uninterrupted one)
+        devices = [self.device] if self.device.type == "cuda" else []
+        with th.random.fork_rng(devices=devices):
+            policy = self.policy_class(  # type: ignore[call-arg]
+                self.observation_space, self.action_space, self.lr_schedule, use_sde=self.use_sde, **self.policy_kwargs
+            ).to(self.device)
         policy.load_state_dict(self.policy.state_dict())
         return policy  # type: ignore[return-value]
 
