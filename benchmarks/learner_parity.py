@@ -10,8 +10,9 @@ then its final policy is scored on ``--eval-seeds`` held-out matched seeds (dete
 run's VecNormalize statistics, frozen). Per method it prints the mean, the worst seed and CVaR_40 over seeds of
 the per-seed mean return, and the training steps per second.
 
-One JSON file per run under ``--out``/runs and a summary per lanes and variants; a rerun skips finished runs, so the slow RecurrentPPO runs are paid
-once and CORE can be re-measured after a change. Runs go through a process pool, one torch thread each.
+One JSON file per run under ``--out``/runs and a summary per lanes and variants; a rerun skips finished
+runs, so the slow RecurrentPPO runs are paid once and CORE can be re-measured after a change. Runs go through a
+process pool, one torch thread each.
 
     python benchmarks/learner_parity.py --seeds 1 2 3 4 5 --workers 2 --out benchmarks/results/learner_parity
 """
