@@ -91,6 +91,8 @@ def test_discrete_actions() -> None:
         (dict(monitor_mode="maybe"), "monitor_mode"),
         (dict(pivot_factor=0.0), "pivot_factor"),
         (dict(gate_every=0), "gate_every"),
+        (dict(max_behaviour_weight=0.0), "max_behaviour_weight"),
+        (dict(gate_mode="replay"), "gate_mode"),
     ],
 )
 def test_invalid_settings_raise_before_any_step(kwargs: dict, name: str) -> None:

@@ -281,6 +281,8 @@ class RiskAwareOnPolicyAlgorithm(OnPolicyAlgorithm):
         self.uncertainty_clip = uncertainty_clip
         self.normalize_advantage = normalize_advantage
         self.nonfinite_env = nonfinite_env
+        # Truncation of the behaviour-to-proximal importance weight (only CORE's paired gate makes it differ from 1)
+        self.max_behaviour_weight = 1.0
         self._last_rnn_states: RNNStates | None = None
         self._rollout_nonfinite: str | None = None
         self._last_values_np: np.ndarray | None = None
@@ -625,11 +627,11 @@ class RiskAwareOnPolicyAlgorithm(OnPolicyAlgorithm):
                 advantages = self._normalised_advantages(batch)
                 # Decoupled clipping: the ratio is taken to the proximal policy (the actor this update started
                 # from) and the behaviour policy's samples are importance-weighted into it, the weight truncated at
-                # 1. Where the two are one policy (every rollout step acted with the actor being updated) the
-                # weight is exactly 1 and this is PPO's clipped surrogate
+                # max_behaviour_weight (1 by default). Where the two are one policy (every rollout step acted with
+                # the actor being updated) the weight is exactly 1 and this is PPO's clipped surrogate
                 log_ratio = log_prob - batch.proximal_log_prob
                 ratio = th.exp(log_ratio)
-                weight = th.exp(batch.proximal_log_prob - batch.old_log_prob).clamp(max=1.0)
+                weight = th.exp(batch.proximal_log_prob - batch.old_log_prob).clamp(max=self.max_behaviour_weight)
                 surrogate = th.min(advantages * ratio, advantages * th.clamp(ratio, 1 - clip_range, 1 + clip_range))
                 policy_loss = -(weight * surrogate).mean()
                 # U(theta) = E_{a ~ pi_theta}[Var_m Q(h, a)], estimated with the likelihood ratio on rollout actions
@@ -776,7 +778,7 @@ class RiskAwareOnPolicyAlgorithm(OnPolicyAlgorithm):
                 )
                 kls.append(self._kl_to(dist, ref))
                 ratio = th.exp(dist.log_prob(self._policy_actions(batch)) - batch.proximal_log_prob)
-                weight = th.exp(batch.proximal_log_prob - batch.old_log_prob).clamp(max=1.0)
+                weight = th.exp(batch.proximal_log_prob - batch.old_log_prob).clamp(max=self.max_behaviour_weight)
                 gains.append(weight * (ratio - 1.0) * batch.advantages)
         return float(th.cat(kls).mean().item()), float(th.cat(gains).mean().item())
 

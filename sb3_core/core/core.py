@@ -79,6 +79,8 @@ class CORE(RiskAwareOnPolicyAlgorithm):
         KL(pi_after || pi_before) over the whole rollout is at most epsilon (backtracking guarantees it). 0.05 by
         default: 0.02 held the pendulum lane near an untrained policy (``benchmarks/learner_factors.py``)
     :param max_backtracks: halvings of the step toward theta_k before the candidate falls back to theta_k
+    :param max_behaviour_weight: truncation of the importance weight pi_prox / pi_behaviour of the steps another
+        policy acted (the paired gate's incumbent and candidate sides), > 0
     :param gate: False is the no-gate ablation (every candidate is committed)
     :param gate_mode: ``"paired"``: pairs from the training rollouts (no extra env steps); ``"separate"``:
         extra matched gate episodes after each update (the first design, kept for the ablation)
@@ -131,6 +133,7 @@ class CORE(RiskAwareOnPolicyAlgorithm):
         sde_sample_freq: int = -1,
         target_kl: float = 0.05,
         max_backtracks: int = 10,
+        max_behaviour_weight: float = 1.0,
         chunk_len: int = 32,
         cvar_alpha: float = 0.4,
         cvar_lambda: float = 0.95,
@@ -172,6 +175,7 @@ class CORE(RiskAwareOnPolicyAlgorithm):
             _require(clip_range > 0, f"clip_range must be > 0, got {clip_range}")
         _require(target_kl > 0, f"target_kl (epsilon) must be > 0, got {target_kl}")
         _require_int("max_backtracks", max_backtracks, 0)
+        _require(max_behaviour_weight > 0, f"max_behaviour_weight must be > 0, got {max_behaviour_weight}")
         self.gate_profile = gate_math.get_gate_profile(gate_profile, **(gate_kwargs or {}))
         if gate_horizon is not None:
             _require_int("gate_horizon", gate_horizon, 1)
@@ -249,6 +253,7 @@ class CORE(RiskAwareOnPolicyAlgorithm):
             device=device,
             _init_setup_model=False,
         )
+        self.max_behaviour_weight = max_behaviour_weight
         if _init_setup_model:
             self._setup_model()
             if self.gate and self.gate_mode == "separate" and self.env is not None:
