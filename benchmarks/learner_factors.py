@@ -44,6 +44,8 @@ FACTORS: dict[str, tuple[str, dict[str, Any]]] = {
     # The paired gate's truncation of the behaviour-to-proximal importance weights (1 by default)
     "gate_behaviour_weight_2": ("core", {"max_behaviour_weight": 2.0}),
     "gate_behaviour_weight_inf": ("core", {"max_behaviour_weight": 1e9}),
+    # The paired gate with the zoo's gSDE (the pendulum lane of core.yml has it off)
+    "gate_with_sde": ("core", {"use_sde": True, "sde_sample_freq": 4}),
 }
 
 

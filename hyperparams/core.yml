@@ -25,7 +25,8 @@ sb3_core/PendulumNoVel-v0: &pendulum
   clip_range: 0.2
   ent_coef: 0.0
   # No gSDE (the zoo's entry has it): with the paired gate it learned far slower on this lane (seed 1, 100k:
-  # -763 against -198 without; benchmarks/learner_parity.py), without the gate it made no difference
+  # -447 against -223 without; benchmarks/learner_factors.py gate_with_sde), and CORE without the gate did better
+  # without it too (5 seeds: -169 against -278; benchmarks/learner_parity.py)
   use_sde: false
   target_kl: 0.05
   chunk_len: 32
