@@ -130,7 +130,7 @@ def test_adaptive_thresholds_during_warmup() -> None:
 
 
 def test_adaptive_thresholds_gaussian_warning_arithmetic() -> None:
-    # DESIGN.md: for stationary Gaussian scores, Eqs. 8-9 (q 0.85, eta 0.2, delta 0.6) give
+    # For stationary Gaussian scores, Eqs. 8-9 (q 0.85, eta 0.2, delta 0.6) give
     # tau_y = z_0.85 + 0.2 * 2 z_0.9 = 1.036 + 0.513 = 1.549 sd;  tau_g = 1.549 + 0.6 * 2.563 = 3.087 sd
     n = 20_001
     w = [NormalDist().inv_cdf((i + 0.5) / n) for i in range(n)]

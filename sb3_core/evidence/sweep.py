@@ -74,7 +74,7 @@ def _metaworld(*tasks: str) -> tuple[str, ...]:
 
 PENDULUM = fast_lane_id("PendulumNoVel", "Shift")
 
-#: From cheap to paper scale (DESIGN.md, "Evidence").
+#: From cheap to paper scale: a smoke tier for CI, fast classic-control lanes, a MetaWorld subset, the 10 tasks.
 SUITES: dict[str, Suite] = {
     # CI: seconds per run, two presets
     "smoke": Suite(tasks=(PENDULUM,), presets=("nominal", "moderate"), eval_seeds=4, budget=2048, seeds=2),
@@ -123,7 +123,7 @@ class Method:
         return {"core": sb3_core.CORE, "ppo_cvar": sb3_core.PPOCVaR, "trpo_u": sb3_core.TRPOU}[self.zoo_algo]
 
 
-#: The reference, its ablations (DESIGN.md: full, no-gate, no-robust, no-history, no-history + no-gate) and
+#: The reference, its ablations (full, no-gate, separate gate, no-robust, no-history, no-history + no-gate) and
 #: the baselines.
 METHODS: dict[str, Method] = {
     "core": Method("core"),
