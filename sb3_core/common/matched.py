@@ -68,7 +68,8 @@ def _clip(actions: np.ndarray, space: spaces.Space) -> np.ndarray:
     return actions
 
 
-def _noise_shape(space: spaces.Space) -> tuple[int, ...]:
+def noise_shape(space: spaces.Space) -> tuple[int, ...]:
+    """Common-random-number noise per env and step: uniforms (n,) for Discrete, normals of the action shape."""
     if isinstance(space, spaces.Discrete):
         return (int(space.n),)
     return tuple(space.shape or ())
@@ -94,7 +95,7 @@ class EnsemblePolicyAdapter:
         return self.policy.initial_state(n)
 
     def noise_shape(self) -> tuple[int, ...]:
-        return _noise_shape(self.policy.action_space)
+        return noise_shape(self.policy.action_space)
 
     def act(
         self, obs: Any, state: Any, starts: np.ndarray, noise: np.ndarray | None
@@ -135,7 +136,7 @@ class SB3ModelAdapter:
         return (zeros, zeros.clone())
 
     def noise_shape(self) -> tuple[int, ...]:
-        return _noise_shape(self.policy.action_space)
+        return noise_shape(self.policy.action_space)
 
     def act(self, obs: Any, state: Any, starts: np.ndarray, noise: np.ndarray | None) -> tuple[np.ndarray, Any, None]:
         policy = self.policy

@@ -25,7 +25,13 @@ from sb3_core.common.base import (
     _require,
     _require_int,
 )
-from sb3_core.common.matched import MatchedEnvPool, MatchedEpisodes, run_matched_episodes, trajectory_uncertainty
+from sb3_core.common.matched import (
+    MatchedEnvPool,
+    MatchedEpisodes,
+    noise_shape,
+    run_matched_episodes,
+    trajectory_uncertainty,
+)
 from sb3_core.common.pairing import CANDIDATE, MatchedPairs
 from sb3_core.common.policies import RecurrentEnsemblePolicy, gsde_with_noise, sample_with_noise
 from sb3_core.common.records import GateRecord
@@ -348,6 +354,9 @@ class CORE(RiskAwareOnPolicyAlgorithm):
         (the rollout before ended on a bootstrapped value)."""
         if self._incumbent is None:
             self._incumbent = self.actor_state()
+        if self.gate and self.gate_mode == "separate" and self.gate_every > 1:
+            # The committed policy collects the rollout: copy it once here, not at every step
+            self._acting = self._acting_policies()
         if not self._paired:
             return
         self._rollout_step = 0
@@ -401,11 +410,11 @@ class CORE(RiskAwareOnPolicyAlgorithm):
         """Paired gate: each env acts with its side's actor, pair members with the same noise; the stored
         log-probabilities are the acting policy's (the behaviour policy of each step)."""
         if not self._paired or self._acting is None or self._incumbent is None:
-            if self._incumbent is None or not self.gate or self.gate_mode != "separate" or self.gate_every == 1:
+            if self._acting is None or not self.gate or self.gate_mode != "separate" or self.gate_every == 1:
                 return super()._act(obs, rnn_states, episode_starts)
             # Separate mode with gate_every > 1: the committed policy acts, not the working copy (the critic is the
-            # current one)
-            self._acting = self._acting_policies()
+            # current one); its copy was synced at the start of the rollout
+            assert self._acting is not None
             dist, pi_state = self._acting[0].actor_step(obs, rnn_states.pi, episode_starts)
             latent, vf_state = self.policy.critic_step(obs, rnn_states.vf, episode_starts)
             actions = dist.get_actions()
@@ -449,9 +458,9 @@ class CORE(RiskAwareOnPolicyAlgorithm):
 
     @property
     def _noise_size(self) -> int:
-        """Noise per env and step: uniforms for the Gumbel-max draw (Discrete), normals per action dimension."""
-        space = self.action_space
-        return int(space.n) if isinstance(space, gym.spaces.Discrete) else int(np.prod(space.shape or ()))
+        """Noise per env and step, flattened: uniforms for the Gumbel-max draw (Discrete), normals per action
+        dimension (the matched evaluator's noise shape)."""
+        return int(np.prod(noise_shape(self.action_space)))
 
     def _on_env_step(
         self, env: VecEnv, pos: int, new_obs: Any, rewards: np.ndarray, dones: np.ndarray, new_states: RNNStates
