@@ -26,6 +26,9 @@ FACTORS: dict[str, tuple[str, dict[str, Any]]] = {
     "chunk_len_32": ("core_no_gate", {"chunk_len": 32}),
     "chunk_len_rollout": ("core_no_gate", {"chunk_len": "n_steps"}),
     "tamar": ("core_no_gate", {"cvar_estimator": "tamar"}),
+    # What the CVaR tail ranks: whole episodes (the default) or the rollout's critic-bootstrapped segments
+    "cvar_episode": ("core_no_gate", {"cvar_trajectory": "episode"}),
+    "cvar_segment": ("core_no_gate", {"cvar_trajectory": "segment"}),
     "no_cvar": ("core_no_gate", {"cvar_lambda": 0.0}),
     "cvar_lambda_0.25": ("core_no_gate", {"cvar_lambda": 0.25}),
     "no_uncertainty_penalty": ("core_no_gate", {"uncertainty_coef": 0.0}),

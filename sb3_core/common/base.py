@@ -31,7 +31,7 @@ from sb3_core.common import ensemble_math, risk
 from sb3_core.common.buffers import ChunkedDictRolloutBuffer, ChunkedRolloutBuffer, ChunkSamples
 from sb3_core.common.persistence import CheckpointError, atomic_save, checked_load
 from sb3_core.common.policies import MultiInputRecurrentEnsemblePolicy, RecurrentEnsemblePolicy
-from sb3_core.common.segments import segment_returns
+from sb3_core.common.segments import CVAR_TRAJECTORIES, EpisodePrefix, episode_returns, segment_returns
 from sb3_core.common.vec_env_guard import (
     NONFINITE_ENV_MODES,
     EnvironmentSubprocessError,
@@ -129,6 +129,9 @@ class RiskAwareOnPolicyAlgorithm(OnPolicyAlgorithm):
     :param cvar_estimator: the CVaR policy gradient: ``"tail_advantage"`` (the lower tail's own per-step
         advantages, weighted 1 + lambda / alpha) or ``"tamar"`` (Tamar et al.'s constant (R_i - VaR) / alpha on
         every step of a tail trajectory); see :mod:`sb3_core.common.risk`
+    :param cvar_trajectory: what the CVaR tail ranks: ``"episode"`` (each step's whole episode, its discounted
+        return counted from the episode's first step across rollouts, Eq. 1's R) or ``"segment"`` (the rollout's
+        piece of it, critic-bootstrapped at the rollout's end); see :mod:`sb3_core.common.segments`
     :param uncertainty_coef: beta >= 0, the weight of the ensemble uncertainty penalty (Eq. 3)
     :param robust: False switches off both CVaR and the uncertainty penalty (the no-robust ablation)
     :param ensemble_coef: weight of the ensemble regression loss in the critic loss
@@ -182,6 +185,7 @@ class RiskAwareOnPolicyAlgorithm(OnPolicyAlgorithm):
         cvar_alpha: float = 0.4,
         cvar_lambda: float = 0.95,
         cvar_estimator: str = "tail_advantage",
+        cvar_trajectory: str = "episode",
         uncertainty_coef: float = 0.05,
         robust: bool = True,
         ensemble_coef: float = 1.0,
@@ -217,6 +221,10 @@ class RiskAwareOnPolicyAlgorithm(OnPolicyAlgorithm):
         _require(
             cvar_estimator in risk.CVAR_ESTIMATORS,
             f"cvar_estimator must be one of {risk.CVAR_ESTIMATORS}, got {cvar_estimator!r}",
+        )
+        _require(
+            cvar_trajectory in CVAR_TRAJECTORIES,
+            f"cvar_trajectory must be one of {CVAR_TRAJECTORIES}, got {cvar_trajectory!r}",
         )
         risk.validate_nonneg("uncertainty_coef", uncertainty_coef)
         risk.validate_nonneg("ent_coef", ent_coef)
@@ -274,6 +282,9 @@ class RiskAwareOnPolicyAlgorithm(OnPolicyAlgorithm):
         self.cvar_alpha = cvar_alpha
         self.cvar_lambda = cvar_lambda
         self.cvar_estimator = cvar_estimator
+        self.cvar_trajectory = cvar_trajectory
+        # The running episodes' returns so far (cvar_trajectory="episode"), carried from rollout to rollout
+        self._episode_prefix: EpisodePrefix | None = None
         self.uncertainty_coef = uncertainty_coef
         self.robust = robust
         self.ensemble_coef = ensemble_coef
@@ -525,14 +536,28 @@ class RiskAwareOnPolicyAlgorithm(OnPolicyAlgorithm):
 
     # ------------------------------------------------------------------ Eq. 1: risk-aware advantages
     def _compute_risk_advantages(self) -> dict[str, float]:
-        """adv'_t = A_t + lambda * w_i, w_i the Tamar CVaR weight of the segment i holding step t (Eq. 1)."""
+        """Eq. 1's risk-aware advantages of the rollout: the CVaR estimator's weights over the returns of the
+        trajectories (episodes or segments, ``cvar_trajectory``) its steps belong to."""
         buf = self.rollout_buffer
         assert self._last_values_np is not None and self._last_dones_np is not None
         if not (np.isfinite(buf.rewards).all() and np.isfinite(buf.advantages).all()):
             raise NonFiniteError("non-finite rewards or advantages in the rollout")
-        seg_ids, seg_returns = segment_returns(
-            buf.rewards, buf.episode_starts, self._last_values_np, self._last_dones_np, self.gamma
-        )
+        if self.cvar_trajectory == "episode":
+            n_envs = buf.rewards.shape[1]
+            if self._episode_prefix is None or self._episode_prefix.returns.shape != (n_envs,):
+                self._episode_prefix = EpisodePrefix.empty(n_envs)
+            seg_ids, seg_returns, self._episode_prefix = episode_returns(
+                buf.rewards,
+                buf.episode_starts,
+                self._last_values_np,
+                self._last_dones_np,
+                self.gamma,
+                self._episode_prefix,
+            )
+        else:
+            seg_ids, seg_returns = segment_returns(
+                buf.rewards, buf.episode_starts, self._last_values_np, self._last_dones_np, self.gamma
+            )
         lam = self.cvar_lambda if self.robust else 0.0
         adjusted = risk.cvar_advantages(
             self.cvar_estimator,

@@ -64,6 +64,7 @@ class TRPOU(RiskAwareOnPolicyAlgorithm):
     :param cvar_alpha: tail level alpha of CVaR_alpha (Eq. 1), in (0, 1]
     :param cvar_lambda: weight lambda >= 0 of the CVaR term (Eq. 1); 0 (the default) is the mean objective
     :param cvar_estimator: the CVaR policy-gradient estimator, ``"tail_advantage"`` or ``"tamar"`` (see the base class)
+    :param cvar_trajectory: what the CVaR tail ranks, ``"episode"`` or ``"segment"`` (see the base class)
     :param robust: False switches off both the CVaR term and the uncertainty penalty
     :param ensemble_coef: weight of the ensemble regression loss in the critic loss
     :param bootstrap: ``"poisson"`` or ``"bernoulli"`` masks per transition per head
@@ -107,6 +108,7 @@ class TRPOU(RiskAwareOnPolicyAlgorithm):
         cvar_alpha: float = 0.4,
         cvar_lambda: float = 0.0,
         cvar_estimator: str = "tail_advantage",
+        cvar_trajectory: str = "episode",
         robust: bool = True,
         ensemble_coef: float = 1.0,
         bootstrap: str = "poisson",
@@ -156,6 +158,7 @@ class TRPOU(RiskAwareOnPolicyAlgorithm):
             cvar_alpha=cvar_alpha,
             cvar_lambda=cvar_lambda,
             cvar_estimator=cvar_estimator,
+            cvar_trajectory=cvar_trajectory,
             uncertainty_coef=uncertainty_coef,
             robust=robust,
             ensemble_coef=ensemble_coef,
