@@ -30,7 +30,7 @@ from stable_baselines3.common.vec_env import VecEnv
 from sb3_core.common import ensemble_math, risk
 from sb3_core.common.buffers import ChunkedDictRolloutBuffer, ChunkedRolloutBuffer, ChunkSamples
 from sb3_core.common.persistence import CheckpointError, atomic_save, checked_load
-from sb3_core.common.policies import MultiInputRecurrentEnsemblePolicy, RecurrentEnsemblePolicy
+from sb3_core.common.policies import POLICY_ALIASES, RecurrentEnsemblePolicy
 from sb3_core.common.segments import CVAR_TRAJECTORIES, EpisodePrefix, episode_returns, segment_returns
 from sb3_core.common.vec_env_guard import (
     NONFINITE_ENV_MODES,
@@ -107,7 +107,8 @@ def _require_int(name: str, value: Any, minimum: int) -> None:
 class RiskAwareOnPolicyAlgorithm(OnPolicyAlgorithm):
     """Base class: recurrent rollouts, CVaR-weighted advantages, bootstrap ensemble critic.
 
-    :param policy: the policy model to use (``MlpLstmPolicy``, ``MlpGruPolicy``, ``MlpPolicy``, ...)
+    :param policy: the policy model to use: a name of ``policy_aliases`` (``MlpLstmPolicy``, ``MlpGruPolicy``,
+        ``MlpPolicy``, their ``Cnn`` and ``MultiInput`` twins) or its class (:mod:`sb3_core.core.policies`)
     :param env: the environment to learn from (if registered in Gym, can be str)
     :param learning_rate: learning rate of actor and critic, a float or a schedule of the remaining progress
     :param n_steps: steps per environment per rollout (a multiple of ``chunk_len``)
@@ -150,19 +151,9 @@ class RiskAwareOnPolicyAlgorithm(OnPolicyAlgorithm):
     :param _init_setup_model: build the networks at construction
     """
 
-    policy_aliases: ClassVar[dict[str, type[BasePolicy]]] = {
-        "MlpLstmPolicy": RecurrentEnsemblePolicy,
-        "MultiInputLstmPolicy": MultiInputRecurrentEnsemblePolicy,
-    }
-    # Extra policy kwargs per alias (the GRU and feed-forward variants are the same class)
-    alias_policy_kwargs: ClassVar[dict[str, dict[str, Any]]] = {
-        "MlpLstmPolicy": {"rnn_type": "lstm"},
-        "MultiInputLstmPolicy": {"rnn_type": "lstm"},
-        "MlpGruPolicy": {"rnn_type": "gru", "rnn_hidden_size": 128, "n_rnn_layers": 2, "net_arch": [256, 256]},
-        "MultiInputGruPolicy": {"rnn_type": "gru", "rnn_hidden_size": 128, "n_rnn_layers": 2, "net_arch": [256, 256]},
-        "MlpPolicy": {"rnn_type": None},
-        "MultiInputPolicy": {"rnn_type": None},
-    }
+    # One class per name, carrying its settings: passing the class builds what the name builds
+    policy_aliases: ClassVar[dict[str, type[BasePolicy]]] = dict(POLICY_ALIASES)
+    # Extra policy kwargs per alias name, for strings only. Empty: kept for subclasses that refer to it
     rollout_buffer: ChunkedRolloutBuffer | ChunkedDictRolloutBuffer  # type: ignore[assignment]
     policy: RecurrentEnsemblePolicy
 
@@ -244,13 +235,12 @@ class RiskAwareOnPolicyAlgorithm(OnPolicyAlgorithm):
             raise ValueError(f"action space must be Box or Discrete, got {action_space}")
         policy_kwargs = dict(policy_kwargs or {})
         if isinstance(policy, str):
-            if policy not in self.alias_policy_kwargs:
-                raise ValueError(f"unknown policy {policy!r}; known: {sorted(self.alias_policy_kwargs)}")
-            policy_kwargs = {**self.alias_policy_kwargs[policy], **policy_kwargs}
-            if policy_kwargs.get("lstm_hidden_size") is not None:
-                policy_kwargs.pop("rnn_hidden_size", None)
-            if policy_kwargs.get("n_lstm_layers") is not None:
-                policy_kwargs.pop("n_rnn_layers", None)
+            self._get_policy_from_name(policy)  # an unknown name fails before the env is built
+        elif not (isinstance(policy, type) and issubclass(policy, RecurrentEnsemblePolicy)):
+            raise ValueError(
+                f"policy must be one of {sorted(self.policy_aliases)} or a subclass of sb3_core's "
+                f"RecurrentEnsemblePolicy, got {policy!r}"
+            )
         try:
             super().__init__(
                 policy,
@@ -303,13 +293,9 @@ class RiskAwareOnPolicyAlgorithm(OnPolicyAlgorithm):
 
     @classmethod
     def _get_policy_from_name(cls, policy_name: str) -> type[BasePolicy]:  # type: ignore[override]
-        if policy_name in cls.policy_aliases:
-            return cls.policy_aliases[policy_name]
-        if policy_name.startswith("MultiInput") and policy_name in cls.alias_policy_kwargs:
-            return MultiInputRecurrentEnsemblePolicy
-        if policy_name in cls.alias_policy_kwargs:
-            return RecurrentEnsemblePolicy
-        raise ValueError(f"unknown policy {policy_name!r}; known: {sorted(cls.alias_policy_kwargs)}")
+        if policy_name not in cls.policy_aliases:
+            raise ValueError(f"unknown policy {policy_name!r}; known: {sorted(cls.policy_aliases)}")
+        return cls.policy_aliases[policy_name]
 
     # ------------------------------------------------------------------ setup
     def _setup_model(self) -> None:

@@ -7,7 +7,8 @@ The gate of CORE commits or rolls back the actor alone; the critic keeps learnin
 
 from __future__ import annotations
 
-from typing import Any
+from copy import deepcopy
+from typing import Any, ClassVar
 
 import numpy as np
 import torch as th
@@ -25,19 +26,22 @@ from stable_baselines3.common.torch_layers import (
     CombinedExtractor,
     FlattenExtractor,
     MlpExtractor,
+    NatureCNN,
 )
 from stable_baselines3.common.type_aliases import Schedule
 from torch import nn
 
 from sb3_core.common.ensemble import EnsembleQ
-from sb3_core.common.recurrent import RNN_TYPES, RecurrentEncoder, RNNState
+from sb3_core.common.recurrent import RNN_TYPES, RecurrentEncoder, RNNState, check_rnn_kwargs
 
 
 class RecurrentEnsemblePolicy(ActorCriticPolicy):
     """Actor-critic policy with optional recurrent history encoders and an ensemble of Q heads.
 
-    Keyword arguments mirror sb3-contrib's ``RecurrentActorCriticPolicy``; ``lstm_hidden_size`` and
-    ``n_lstm_layers`` are accepted as aliases of ``rnn_hidden_size`` and ``n_rnn_layers``.
+    Keyword arguments mirror sb3-contrib's ``RecurrentActorCriticPolicy``; ``lstm_hidden_size``, ``n_lstm_layers``
+    and ``lstm_kwargs`` are accepted as aliases of ``rnn_hidden_size``, ``n_rnn_layers`` and ``rnn_kwargs``.
+    The exported policy names (``MlpLstmPolicy``, ``MlpGruPolicy``, ``MlpPolicy``, ``CnnLstmPolicy``, ...) are this
+    class and its subclasses below, which differ only in their defaults (:attr:`PresetEnsemblePolicy.preset`).
 
     :param observation_space: observation space
     :param action_space: action space (Box or Discrete)
@@ -48,7 +52,8 @@ class RecurrentEnsemblePolicy(ActorCriticPolicy):
     :param use_sde: generalized state-dependent exploration (gSDE, Box actions) instead of independent Gaussian
         noise per step, as in SB3 and sb3-contrib
     :param log_std_init: initial log standard deviation (Box actions)
-    :param features_extractor_class: features extractor (one for the actor, one for the critic)
+    :param features_extractor_class: features extractor (one for the actor, one for the critic);
+        ``FlattenExtractor`` by default, SB3's ``NatureCNN`` for the ``Cnn*`` policies
     :param features_extractor_kwargs: keyword arguments of the features extractor
     :param share_features_extractor: must stay False when the extractor has parameters, so that actor and
         critic parameters are disjoint
@@ -60,6 +65,17 @@ class RecurrentEnsemblePolicy(ActorCriticPolicy):
     :param n_rnn_layers: number of recurrent layers
     :param n_ensemble: number of bootstrap Q heads M
     :param ensemble_net_arch: hidden layers of each Q head
+    :param lstm_hidden_size: sb3-contrib's name of ``rnn_hidden_size``
+    :param n_lstm_layers: sb3-contrib's name of ``n_rnn_layers``
+    :param shared_lstm: sb3-contrib's critic reading the actor's LSTM; only False is supported: the critic would
+        then depend on actor parameters, while sb3_core keeps them disjoint (CORE's gate rolls the actor back
+        alone, and the ensemble's uncertainty must not move with the actor)
+    :param enable_critic_lstm: the critic has its own recurrent encoder (default). False, as in sb3-contrib: the
+        critic is feed-forward, a linear map of its features to ``rnn_hidden_size`` units (no effect without
+        a recurrent encoder, ``rnn_type=None``)
+    :param rnn_kwargs: extra keyword arguments of ``nn.LSTM`` / ``nn.GRU``, for both encoders: ``dropout``
+        (between stacked layers) and ``bias``
+    :param lstm_kwargs: sb3-contrib's name of ``rnn_kwargs``
     """
 
     def __init__(
@@ -88,6 +104,10 @@ class RecurrentEnsemblePolicy(ActorCriticPolicy):
         ensemble_net_arch: list[int] | None = None,
         lstm_hidden_size: int | None = None,
         n_lstm_layers: int | None = None,
+        shared_lstm: bool = False,
+        enable_critic_lstm: bool = True,
+        rnn_kwargs: dict[str, Any] | None = None,
+        lstm_kwargs: dict[str, Any] | None = None,
     ) -> None:
         if use_sde and not isinstance(action_space, spaces.Box):
             raise ValueError("use_sde (gSDE) needs a Box action space")
@@ -101,9 +121,22 @@ class RecurrentEnsemblePolicy(ActorCriticPolicy):
             raise ValueError("pass either rnn_hidden_size or its alias lstm_hidden_size, not both")
         if n_rnn_layers is not None and n_lstm_layers is not None:
             raise ValueError("pass either n_rnn_layers or its alias n_lstm_layers, not both")
+        if rnn_kwargs is not None and lstm_kwargs is not None:
+            raise ValueError("pass either rnn_kwargs or its alias lstm_kwargs, not both")
+        if shared_lstm:
+            raise ValueError(
+                "shared_lstm=True is not supported: the critic would read the actor's recurrent encoder, and "
+                "sb3_core keeps actor and critic parameters disjoint (CORE's gate rolls back the actor alone; the "
+                "ensemble's uncertainty must not move with the actor). Keep the separate encoders (the default) "
+                "or pass enable_critic_lstm=False for a feed-forward critic"
+            )
         self.rnn_type = rnn_type
         self.rnn_hidden_size = int(rnn_hidden_size or lstm_hidden_size or 128)
         self.n_rnn_layers = int(n_rnn_layers or n_lstm_layers or 1)
+        self.enable_critic_lstm = enable_critic_lstm
+        self.rnn_kwargs = dict(rnn_kwargs if rnn_kwargs is not None else lstm_kwargs or {})
+        # Before any module is built: a bad keyword fails here, not half-way through the construction
+        check_rnn_kwargs(self.rnn_kwargs)
         self.n_ensemble = n_ensemble
         self.ensemble_net_arch = list(ensemble_net_arch) if ensemble_net_arch is not None else [64, 64]
         # The MLP heads see the encoder output; set before ActorCriticPolicy builds them
@@ -132,12 +165,16 @@ class RecurrentEnsemblePolicy(ActorCriticPolicy):
                 "share_features_extractor=True with a trainable extractor would couple actor and critic; "
                 "sb3_core keeps them disjoint so that a rollback restores the actor alone"
             )
-        if rnn_type is None:
-            self.actor_encoder: RecurrentEncoder | None = None
-            self.critic_encoder: RecurrentEncoder | None = None
-        else:
-            self.actor_encoder = RecurrentEncoder(self.features_dim, self.rnn_hidden_size, self.n_rnn_layers, rnn_type)
-            self.critic_encoder = RecurrentEncoder(self.features_dim, self.rnn_hidden_size, self.n_rnn_layers, rnn_type)
+        self.actor_encoder: RecurrentEncoder | None = None
+        self.critic_encoder: RecurrentEncoder | None = None
+        # sb3-contrib's critic without an LSTM (enable_critic_lstm=False): features -> rnn_hidden_size units
+        self.critic_projection: nn.Linear | None = None
+        if rnn_type is not None:
+            self.actor_encoder = self._make_encoder(rnn_type)
+            if enable_critic_lstm:
+                self.critic_encoder = self._make_encoder(rnn_type)
+            else:
+                self.critic_projection = nn.Linear(self.features_dim, self.rnn_hidden_size)
         self.ensemble = EnsembleQ(self.latent_dim + self.action_input_dim, n_ensemble, self.ensemble_net_arch)
         # Disjoint parameter groups, each with its own optimiser
         self.optimizer = self.optimizer_class(  # type: ignore[call-arg]
@@ -148,6 +185,9 @@ class RecurrentEnsemblePolicy(ActorCriticPolicy):
         )
 
     # ------------------------------------------------------------------ construction
+    def _make_encoder(self, rnn_type: str) -> RecurrentEncoder:
+        return RecurrentEncoder(self.features_dim, self.rnn_hidden_size, self.n_rnn_layers, rnn_type, self.rnn_kwargs)
+
     @property
     def latent_dim(self) -> int:
         """Dimension of the encoder output (the history latent h_t)."""
@@ -178,6 +218,8 @@ class RecurrentEnsemblePolicy(ActorCriticPolicy):
             n_ensemble=self.n_ensemble,
             ensemble_net_arch=self.ensemble_net_arch,
             share_features_extractor=self.share_features_extractor,
+            enable_critic_lstm=self.enable_critic_lstm,
+            rnn_kwargs=self.rnn_kwargs,
         )
         data.pop("squash_output", None)
         return data
@@ -202,6 +244,8 @@ class RecurrentEnsemblePolicy(ActorCriticPolicy):
             modules.append(self.vf_features_extractor)
         if self.critic_encoder is not None:
             modules.append(self.critic_encoder)
+        if self.critic_projection is not None:
+            modules.append(self.critic_projection)
         return [p for m in modules for p in m.parameters()]
 
     def critic_parameters(self) -> list[nn.Parameter]:
@@ -209,13 +253,17 @@ class RecurrentEnsemblePolicy(ActorCriticPolicy):
         return [*self.value_parameters(), *self.ensemble.parameters()]
 
     def initial_state(self, batch_size: int) -> RNNStates:
-        """Zero recurrent states for ``batch_size`` environments (empty tuples for a feed-forward policy)."""
-        if self.actor_encoder is None or self.critic_encoder is None:
+        """Zero recurrent states for ``batch_size`` environments (empty tuples for a feed-forward policy).
+
+        A feed-forward critic (``enable_critic_lstm=False``) beside a recurrent actor carries a zero state of the
+        actor's shape that it never changes: the rollout buffer stores both states in one layout.
+        """
+        if self.actor_encoder is None:
             return RNNStates((), ())
-        return RNNStates(
-            self.actor_encoder.initial_state(batch_size, self.device),
-            self.critic_encoder.initial_state(batch_size, self.device),
-        )
+        pi_state = self.actor_encoder.initial_state(batch_size, self.device)
+        if self.critic_encoder is None:
+            return RNNStates(pi_state, tuple(th.zeros_like(s) for s in pi_state))
+        return RNNStates(pi_state, self.critic_encoder.initial_state(batch_size, self.device))
 
     # ------------------------------------------------------------------ helpers
     def _features(self, obs: th.Tensor | dict[str, th.Tensor], which: str) -> th.Tensor:
@@ -282,6 +330,8 @@ class RecurrentEnsemblePolicy(ActorCriticPolicy):
         latent = self._features(obs, "vf")
         if self.critic_encoder is not None:
             latent, state = self.critic_encoder.step(latent, state, episode_starts)
+        elif self.critic_projection is not None:
+            latent = self.critic_projection(latent)
         return latent, state
 
     def value_from_latent(self, critic_latent: th.Tensor) -> th.Tensor:
@@ -334,7 +384,10 @@ class RecurrentEnsemblePolicy(ActorCriticPolicy):
     def critic_latent_sequences(
         self, obs: th.Tensor | dict[str, th.Tensor], state: RNNState, sequence_mask: th.Tensor
     ) -> th.Tensor:
-        return self._encode_sequences(self._features(obs, "vf"), self.critic_encoder, state, sequence_mask)
+        features = self._features(obs, "vf")
+        if self.critic_projection is not None:
+            return self.critic_projection(features)
+        return self._encode_sequences(features, self.critic_encoder, state, sequence_mask)
 
     # ------------------------------------------------------------------ SB3 prediction API
     def _predict(  # type: ignore[override]
@@ -425,11 +478,87 @@ def gsde_with_noise(distribution: StateDependentNoiseDistribution, log_std: th.T
     return distribution.distribution.mean + th.bmm(latent.unsqueeze(1), std * noise).squeeze(1)
 
 
-class MultiInputRecurrentEnsemblePolicy(RecurrentEnsemblePolicy):
-    """:class:`RecurrentEnsemblePolicy` for Dict observations (``CombinedExtractor`` by default)."""
+#: The paper's history encoder (``MlpGruPolicy``): a 2-layer GRU of 128 units, MLP heads of 2 x 256
+GRU_ENCODER: dict[str, Any] = {"rnn_type": "gru", "rnn_hidden_size": 128, "n_rnn_layers": 2, "net_arch": [256, 256]}
+#: No recurrent encoder (``MlpPolicy``): the no-history ablation
+NO_HISTORY: dict[str, Any] = {"rnn_type": None}
+# sb3-contrib's names of the preset arguments: a preset does not override what was passed under them
+_ARGUMENT_ALIASES = {"rnn_hidden_size": "lstm_hidden_size", "n_rnn_layers": "n_lstm_layers"}
+
+
+class PresetEnsemblePolicy(RecurrentEnsemblePolicy):
+    """A :class:`RecurrentEnsemblePolicy` with other defaults (``preset``): the class behind an exported policy
+    name, so that passing the class builds what the name builds. Arguments passed explicitly take precedence."""
+
+    #: Constructor defaults of this policy (keyword -> value)
+    preset: ClassVar[dict[str, Any]] = {}
 
     def __init__(
-        self, observation_space: spaces.Dict, action_space: spaces.Space, lr_schedule: Schedule, **kwargs: Any
-    ):
-        kwargs.setdefault("features_extractor_class", CombinedExtractor)
+        self, observation_space: spaces.Space, action_space: spaces.Space, lr_schedule: Schedule, **kwargs: Any
+    ) -> None:
+        for name, value in self.preset.items():
+            if name not in kwargs and kwargs.get(_ARGUMENT_ALIASES.get(name, ""), None) is None:
+                kwargs[name] = deepcopy(value)
         super().__init__(observation_space, action_space, lr_schedule, **kwargs)
+
+
+class GruEnsemblePolicy(PresetEnsemblePolicy):
+    """``MlpGruPolicy``: the paper's GRU history encoder (:data:`GRU_ENCODER`)."""
+
+    preset = GRU_ENCODER
+
+
+class FeedForwardEnsemblePolicy(PresetEnsemblePolicy):
+    """``MlpPolicy``: no recurrent encoder, the no-history ablation."""
+
+    preset = NO_HISTORY
+
+
+class CnnRecurrentEnsemblePolicy(PresetEnsemblePolicy):
+    """``CnnLstmPolicy``: image observations through SB3's ``NatureCNN``, then an LSTM."""
+
+    preset = {"features_extractor_class": NatureCNN}
+
+
+class CnnGruEnsemblePolicy(PresetEnsemblePolicy):
+    """``CnnGruPolicy``: ``NatureCNN``, then the paper's GRU encoder."""
+
+    preset = {"features_extractor_class": NatureCNN, **GRU_ENCODER}
+
+
+class CnnFeedForwardEnsemblePolicy(PresetEnsemblePolicy):
+    """``CnnPolicy``: ``NatureCNN`` without a recurrent encoder."""
+
+    preset = {"features_extractor_class": NatureCNN, **NO_HISTORY}
+
+
+class MultiInputRecurrentEnsemblePolicy(PresetEnsemblePolicy):
+    """``MultiInputLstmPolicy``: Dict observations through SB3's ``CombinedExtractor``, then an LSTM."""
+
+    preset = {"features_extractor_class": CombinedExtractor}
+
+
+class MultiInputGruEnsemblePolicy(PresetEnsemblePolicy):
+    """``MultiInputGruPolicy``: ``CombinedExtractor``, then the paper's GRU encoder."""
+
+    preset = {"features_extractor_class": CombinedExtractor, **GRU_ENCODER}
+
+
+class MultiInputFeedForwardEnsemblePolicy(PresetEnsemblePolicy):
+    """``MultiInputPolicy``: ``CombinedExtractor`` without a recurrent encoder."""
+
+    preset = {"features_extractor_class": CombinedExtractor, **NO_HISTORY}
+
+
+#: The exported policy names and their classes (``policy_aliases`` of the algorithms)
+POLICY_ALIASES: dict[str, type[RecurrentEnsemblePolicy]] = {
+    "MlpLstmPolicy": RecurrentEnsemblePolicy,
+    "MlpGruPolicy": GruEnsemblePolicy,
+    "MlpPolicy": FeedForwardEnsemblePolicy,
+    "CnnLstmPolicy": CnnRecurrentEnsemblePolicy,
+    "CnnGruPolicy": CnnGruEnsemblePolicy,
+    "CnnPolicy": CnnFeedForwardEnsemblePolicy,
+    "MultiInputLstmPolicy": MultiInputRecurrentEnsemblePolicy,
+    "MultiInputGruPolicy": MultiInputGruEnsemblePolicy,
+    "MultiInputPolicy": MultiInputFeedForwardEnsemblePolicy,
+}

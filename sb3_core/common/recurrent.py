@@ -8,12 +8,37 @@ call of the fused kernel, with no per-step Python loop.
 
 from __future__ import annotations
 
+from typing import Any
+
 import torch as th
 from torch import nn
 
 RNN_TYPES = ("lstm", "gru")
+#: The keyword arguments of ``nn.LSTM`` / ``nn.GRU`` that ``rnn_kwargs`` (``lstm_kwargs``) may set
+RNN_KWARGS = ("dropout", "bias")
+# Why the others cannot be set there
+_FIXED_RNN_KWARGS = {
+    "input_size": "it is the features extractor's output size",
+    "hidden_size": "set it with rnn_hidden_size (or lstm_hidden_size)",
+    "num_layers": "set it with n_rnn_layers (or n_lstm_layers)",
+    "batch_first": "the encoder sets it",
+    "bidirectional": "a history encoder acts one step at a time and cannot read future steps",
+    "proj_size": "the one-step path (lstm_cell) has no projection",
+    "device": "the policy moves its modules to its device",
+    "dtype": "the policy computes in float32",
+}
 
 RNNState = tuple[th.Tensor, ...]
+
+
+def check_rnn_kwargs(rnn_kwargs: dict[str, Any]) -> None:
+    """Raise a ValueError naming each keyword of ``rnn_kwargs`` (sb3-contrib's ``lstm_kwargs``) the encoder cannot
+    take, and why."""
+    for name in rnn_kwargs:
+        if name in _FIXED_RNN_KWARGS:
+            raise ValueError(f"lstm_kwargs / rnn_kwargs cannot set {name!r}: {_FIXED_RNN_KWARGS[name]}")
+        if name not in RNN_KWARGS:
+            raise ValueError(f"lstm_kwargs / rnn_kwargs: unknown keyword {name!r}; supported: {list(RNN_KWARGS)}")
 
 
 def reset_state(state: RNNState, episode_starts: th.Tensor) -> RNNState:
@@ -33,9 +58,18 @@ class RecurrentEncoder(nn.Module):
     :param hidden_size: hidden units per layer
     :param n_layers: number of stacked layers
     :param rnn_type: ``"lstm"`` or ``"gru"``
+    :param rnn_kwargs: extra keyword arguments of ``nn.LSTM`` / ``nn.GRU`` (sb3-contrib's ``lstm_kwargs``), among
+        :data:`RNN_KWARGS`: ``dropout`` (between stacked layers, in training mode) and ``bias``
     """
 
-    def __init__(self, input_dim: int, hidden_size: int, n_layers: int = 1, rnn_type: str = "lstm") -> None:
+    def __init__(
+        self,
+        input_dim: int,
+        hidden_size: int,
+        n_layers: int = 1,
+        rnn_type: str = "lstm",
+        rnn_kwargs: dict[str, Any] | None = None,
+    ) -> None:
         super().__init__()
         if rnn_type not in RNN_TYPES:
             raise ValueError(f"rnn_type must be one of {RNN_TYPES}, got {rnn_type!r}")
@@ -43,11 +77,13 @@ class RecurrentEncoder(nn.Module):
             raise ValueError(f"rnn_hidden_size must be >= 1, got {hidden_size}")
         if n_layers < 1:
             raise ValueError(f"n_rnn_layers must be >= 1, got {n_layers}")
+        rnn_kwargs = dict(rnn_kwargs or {})
+        check_rnn_kwargs(rnn_kwargs)
         self.rnn_type = rnn_type
         self.hidden_size = hidden_size
         self.n_layers = n_layers
         rnn_cls = nn.LSTM if rnn_type == "lstm" else nn.GRU
-        self.rnn = rnn_cls(input_dim, hidden_size, num_layers=n_layers, batch_first=True)
+        self.rnn = rnn_cls(input_dim, hidden_size, num_layers=n_layers, batch_first=True, **rnn_kwargs)
 
     @property
     def n_state_tensors(self) -> int:
@@ -83,8 +119,9 @@ class RecurrentEncoder(nn.Module):
             weights = (
                 getattr(self.rnn, f"weight_ih_l{layer}"),
                 getattr(self.rnn, f"weight_hh_l{layer}"),
-                getattr(self.rnn, f"bias_ih_l{layer}"),
-                getattr(self.rnn, f"bias_hh_l{layer}"),
+                # None with bias=False: the cell functions then add no bias
+                getattr(self.rnn, f"bias_ih_l{layer}", None),
+                getattr(self.rnn, f"bias_hh_l{layer}", None),
             )
             if self.rnn_type == "lstm":
                 h, c = th.lstm_cell(x, (state[0][layer], state[1][layer]), *weights)
@@ -93,6 +130,9 @@ class RecurrentEncoder(nn.Module):
                 h = th.gru_cell(x, state[0][layer], *weights)
             hs.append(h)
             x = h
+            if self.rnn.dropout > 0 and self.training and layer < self.n_layers - 1:
+                # As nn.LSTM / nn.GRU: dropout on the input of the next layer, not on the stored state
+                x = nn.functional.dropout(h, self.rnn.dropout, training=True)
         new_state = (th.stack(hs), th.stack(cs)) if self.rnn_type == "lstm" else (th.stack(hs),)
         return x, new_state
 

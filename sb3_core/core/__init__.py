@@ -1,4 +1,25 @@
 from sb3_core.core.core import CORE
-from sb3_core.core.policies import MlpGruPolicy, MlpLstmPolicy, MlpPolicy, MultiInputLstmPolicy
+from sb3_core.core.policies import (
+    CnnGruPolicy,
+    CnnLstmPolicy,
+    CnnPolicy,
+    MlpGruPolicy,
+    MlpLstmPolicy,
+    MlpPolicy,
+    MultiInputGruPolicy,
+    MultiInputLstmPolicy,
+    MultiInputPolicy,
+)
 
-__all__ = ["CORE", "MlpGruPolicy", "MlpLstmPolicy", "MlpPolicy", "MultiInputLstmPolicy"]
+__all__ = [
+    "CORE",
+    "CnnGruPolicy",
+    "CnnLstmPolicy",
+    "CnnPolicy",
+    "MlpGruPolicy",
+    "MlpLstmPolicy",
+    "MlpPolicy",
+    "MultiInputGruPolicy",
+    "MultiInputLstmPolicy",
+    "MultiInputPolicy",
+]

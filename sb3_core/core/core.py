@@ -5,7 +5,7 @@ from __future__ import annotations
 import dataclasses
 from collections.abc import Callable, Iterator
 from dataclasses import dataclass
-from typing import Any, ClassVar, TypeVar
+from typing import Any, TypeVar
 
 import gymnasium as gym
 import numpy as np
@@ -118,8 +118,6 @@ class CORE(RiskAwareOnPolicyAlgorithm):
         1/8) fed a spiral on the pendulum lane: smaller steps, smaller gains, more rollbacks
     :param pivot_relax: on promote, the pivot scale is multiplied by this (>= 1) and capped at 1
     """
-
-    alias_policy_kwargs: ClassVar[dict[str, dict[str, Any]]] = RiskAwareOnPolicyAlgorithm.alias_policy_kwargs
 
     def __init__(
         self,

@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from typing import Any, ClassVar, TypeVar
+from typing import Any, TypeVar
 
 import torch as th
 from stable_baselines3.common.type_aliases import GymEnv, MaybeCallback, Schedule
@@ -62,8 +62,6 @@ class PPOCVaR(RiskAwareOnPolicyAlgorithm):
     :param device: torch device
     :param _init_setup_model: build the networks at construction
     """
-
-    alias_policy_kwargs: ClassVar[dict[str, dict[str, Any]]] = RiskAwareOnPolicyAlgorithm.alias_policy_kwargs
 
     def __init__(
         self,

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import math
 from functools import partial
-from typing import Any, ClassVar, TypeVar
+from typing import Any, TypeVar
 
 import torch as th
 from sb3_contrib.common.utils import conjugate_gradient_solver, flat_grad
@@ -80,8 +80,6 @@ class TRPOU(RiskAwareOnPolicyAlgorithm):
     :param device: torch device
     :param _init_setup_model: build the networks at construction
     """
-
-    alias_policy_kwargs: ClassVar[dict[str, dict[str, Any]]] = RiskAwareOnPolicyAlgorithm.alias_policy_kwargs
 
     def __init__(
         self,
