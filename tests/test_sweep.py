@@ -2,12 +2,14 @@
 
 from __future__ import annotations
 
+import io
 import json
 import os
 import signal
 import subprocess
 import sys
 import time
+import warnings
 
 import pytest
 import yaml
@@ -247,3 +249,64 @@ def test_evidence_cli_lists_commands(capsys):
 
     assert main([]) == 0 and "sweep SPEC" in capsys.readouterr().out
     assert main(["plot"]) == 2
+
+
+# ------------------------------------------------------------------------------------ entry -> run details
+def _folder_with_entry(folder, algo: str, **values) -> str:
+    """A hyperparameter folder whose ``<algo>.yml`` is the repository's entry of TASK with ``values`` set."""
+    from zoo_plugin import hyperparams_dir
+
+    entry = yaml.safe_load((hyperparams_dir() / f"{algo}.yml").read_text())[TASK]
+    folder.mkdir(parents=True, exist_ok=True)
+    (folder / f"{algo}.yml").write_text(yaml.safe_dump({TASK: {**entry, **values}}))
+    return str(folder)
+
+
+def test_final_evaluation_uses_the_entrys_env_kwargs_with_the_sweeps_preset(tmp_path, monkeypatch):
+    import sb3_core
+
+    # The entry shortens the episodes (200 steps otherwise) and trains under another preset
+    folder = _folder_with_entry(tmp_path / "hp", "ppo", env_kwargs={"max_episode_steps": 50, "preset": "severe"})
+    (run,) = tiny_spec(methods=["ppo"], hyperparams=folder).runs()
+    seen = []
+    evaluate = sb3_core.matched_evaluate
+
+    def spy(*args, **kwargs):
+        seen.append(kwargs["env_kwargs"])
+        return evaluate(*args, **kwargs)
+
+    monkeypatch.setattr(sb3_core, "matched_evaluate", spy)
+    record = sweep.execute_run(run)
+    assert record["status"] == "ok", record["error"]
+    # The sweep's preset wins over the entry's, the entry's other env kwargs reach the evaluation envs
+    assert seen == [{"max_episode_steps": 50, "preset": "nominal"}]
+    assert record["eval"]["presets"]["nominal"]["lengths"] == [50, 50]
+    assert record["config"]["env_kwargs"] == {"max_episode_steps": 50, "preset": "severe"}
+
+
+def test_checkpoint_warnings_of_a_run_are_shown_and_recorded(tmp_path):
+    """A damaged checkpoint is skipped with a CheckpointWarning: the caller sees it, the result file lists it."""
+    from sb3_core.common.checkpoints import CheckpointWarning
+
+    spec = tiny_spec(methods=["ppo_cvar"])
+    (run,) = spec.runs()
+    damaged = tmp_path / "checkpoints" / "checkpoint_000000004096"
+    damaged.mkdir(parents=True)  # no manifest: the run starts over
+    filters = list(warnings.filters)
+    with pytest.warns(CheckpointWarning, match="skipping damaged checkpoint"):
+        record = sweep.execute_run(run, str(tmp_path / "checkpoints"))
+    assert warnings.filters == filters  # the run's filters do not leak into the caller's
+    assert record["status"] == "ok" and record["resumed_from"] is None
+    (caught,) = [w for w in record["warnings"] if w["category"].endswith(".CheckpointWarning")]
+    assert caught["category"] == "sb3_core.common.checkpoints.CheckpointWarning" and caught["count"] == 1
+    assert "skipping damaged checkpoint" in caught["message"]
+
+    # A sweep's worker process: in the run's result file and in the progress line
+    out = tmp_path / "sweep"
+    (out / "checkpoints" / run.run_id / damaged.name).mkdir(parents=True)
+    progress = io.StringIO()
+    report = sweep.run_sweep(spec, out, workers=1, stream=progress)
+    assert report.ok == [run.run_id]
+    saved = json.loads((out / "runs" / f"{run.run_id}.json").read_text())
+    assert [w["category"] for w in saved["warnings"]] == ["sb3_core.common.checkpoints.CheckpointWarning"]
+    assert "1 warning(s), first sb3_core.common.checkpoints.CheckpointWarning: skipping damaged" in progress.getvalue()

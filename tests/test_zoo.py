@@ -23,7 +23,7 @@ import yaml
 import zoo_plugin
 from sb3_core.envs import ENV_IDS, FAST_LANE_IDS, METAWORLD_IDS
 from zoo_plugin import samplers
-from zoo_plugin.validation import EntrySource, HyperparameterError, check_constructor_values, check_entry_keys
+from zoo_plugin.validation import EntrySource, HyperparameterError
 
 REPO = Path(__file__).resolve().parent.parent
 LANE = "sb3_core/PendulumNoVel-Shift-v0"
@@ -138,30 +138,150 @@ def test_usage_errors() -> None:
 
 @pytest.mark.parametrize("algo", ALL_FILES)
 def test_yaml_covers_every_id_and_validates(algo: str) -> None:
-    import rl_zoo3.exp_manager as exp_manager
-    from rl_zoo3.utils import ALGOS, linear_schedule
+    from rl_zoo3.utils import ALGOS
 
     zoo_plugin.register()
     path = REPO / "hyperparams" / f"{algo}.yml"
     entries = yaml.safe_load(path.read_text())
     assert set(ENV_IDS) <= set(entries), sorted(set(ENV_IDS) - set(entries))
-    algo_class = ALGOS[algo]
     for env_id in ENV_IDS:
         entry = dict(entries[env_id])
-        source = EntrySource(algo, str(path), env_id)
         assert isinstance(entry["n_timesteps"], float) and entry["n_timesteps"] >= 1e5
-        check_entry_keys(source, entry, algo_class, vars(exp_manager), n_timesteps_given=False)
-        kwargs = {k: v for k, v in entry.items() if k not in zoo_plugin.ZOO_KEYS}
-        if isinstance(kwargs.get("policy_kwargs"), str):
-            kwargs["policy_kwargs"] = eval(kwargs["policy_kwargs"], vars(exp_manager))
-        for key, value in list(kwargs.items()):
-            if isinstance(value, str) and value.startswith("lin_"):  # as the zoo's _preprocess_schedules does
-                kwargs[key] = linear_schedule(float(value[len("lin_") :]))
-        check_constructor_values(source, kwargs, algo_class)
+        # Keys, then the constructor's own validation of the evaluated arguments
+        resolved = zoo_plugin.resolve_entry(algo, entry, source=EntrySource(algo, str(path), env_id))
+        assert resolved.algo_class is ALGOS[algo]
         # MetaWorld, and the fast lanes at RL-Zoo's tuned recurrent settings, normalise
-        assert entry.get("normalize", False) is True
+        assert resolved.env.normalize is True and resolved.env.normalize_kwargs["gamma"] == entry["gamma"]
         if algo == "core":
             assert isinstance(entry["gate_kwargs"], dict)
+
+
+# ------------------------------------------------------------------------------------------------- one path
+
+# A zoo-style entry whose strings need the zoo's namespace: RMSpropTFLike is a name of rl_zoo3.exp_manager only
+SHARED_POLICY_KWARGS = (
+    "dict(ortho_init=False, activation_fn=nn.ReLU, lstm_hidden_size=64, net_arch=dict(pi=[64], vf=[64]), "
+    "optimizer_class=RMSpropTFLike)"
+)
+SHARED_ENTRY: dict[str, Any] = {
+    "n_timesteps": 1e5,
+    "policy": "MlpLstmPolicy",
+    "n_envs": 2,
+    "n_steps": 64,
+    "batch_size": 64,
+    "gamma": 0.95,
+    "learning_rate": "lin_0.001",
+    "clip_range": 0.2,
+    "normalize": "dict(norm_obs=True, norm_reward=False)",
+    "env_kwargs": {"max_episode_steps": 50},
+    "policy_kwargs": SHARED_POLICY_KWARGS,
+}
+CORE_ENTRY: dict[str, Any] = {
+    **SHARED_ENTRY,
+    "chunk_len": 32,
+    "gate_kwargs": "dict(n_seeds=2, threshold_rule='adaptive')",
+}
+#: zoo algorithm -> (the entry, the sweep method that runs it)
+SHARED_ENTRIES = {"core": (CORE_ENTRY, "core"), "ppo_lstm": (SHARED_ENTRY, "recurrent_ppo")}
+
+
+def comparable(value: Any) -> Any:
+    """Schedules (no __eq__) as their values along training; mappings recursively; anything else as it is."""
+    if isinstance(value, dict):
+        return {key: comparable(item) for key, item in value.items()}
+    if callable(value) and not isinstance(value, type):
+        return (type(value).__name__, [value(progress) for progress in (1.0, 0.5, 0.0)])
+    return value
+
+
+def zoo_manager(algo: str, config: Path) -> Any:
+    """RL-Zoo's ExperimentManager as ``train --algo <algo> --env LANE -conf <config>`` builds it."""
+    import argparse
+
+    from rl_zoo3.exp_manager import ExperimentManager
+
+    zoo_plugin.register()
+    return ExperimentManager(argparse.Namespace(), algo, LANE, str(config.parent), config=str(config), verbose=0)
+
+
+def sweep_run(method: str, folder: Path) -> Any:
+    from sb3_core.evidence import sweep
+
+    spec = sweep.SweepSpec.from_dict(
+        {"suite": "smoke", "tasks": [LANE], "methods": [method], "seeds": 1, "hyperparams": str(folder)}
+    )
+    return spec.runs()[0]
+
+
+def write_entry(folder: Path, algo: str, entry: dict[str, Any]) -> Path:
+    folder.mkdir(parents=True, exist_ok=True)
+    path = folder / f"{algo}.yml"
+    path.write_text(yaml.safe_dump({LANE: entry}))
+    return path
+
+
+@pytest.mark.parametrize("algo", SHARED_ENTRIES)
+def test_zoo_and_sweep_build_the_same_model_arguments(algo: str, tmp_path: Path) -> None:
+    """One entry, two paths: the zoo's ExperimentManager (our plugin for core, the zoo itself for ppo_lstm) and the
+    sweep give the constructor the same arguments and build the same environments."""
+    from rl_zoo3.exp_manager import RMSpropTFLike
+    from torch import nn
+
+    from sb3_core.evidence import sweep
+
+    entry, method = SHARED_ENTRIES[algo]
+    config = write_entry(tmp_path, algo, entry)
+    manager = zoo_manager(algo, config)
+    hyperparams, _ = manager.read_hyperparameters()
+    zoo_kwargs, _, _, _ = manager._preprocess_hyperparams(hyperparams)
+
+    resolved = sweep.resolve_run(sweep_run(method, tmp_path))
+    assert resolved.algo_class is sweep.METHODS[method].algo_class
+    assert comparable(resolved.kwargs) == comparable(zoo_kwargs)
+    policy_kwargs = resolved.kwargs["policy_kwargs"]
+    assert policy_kwargs["activation_fn"] is nn.ReLU and policy_kwargs["optimizer_class"] is RMSpropTFLike
+    assert comparable(resolved.kwargs["learning_rate"]) == ("SimpleLinearSchedule", [0.001, 0.0005, 0.0])
+    if algo == "core":
+        assert resolved.kwargs["gate_kwargs"] == {"n_seeds": 2, "threshold_rule": "adaptive"}
+    settings = resolved.env
+    assert (settings.n_envs, settings.normalize) == (manager.n_envs, manager.normalize) == (2, True)
+    assert (
+        dict(settings.normalize_kwargs)
+        == manager.normalize_kwargs
+        == {"norm_obs": True, "norm_reward": False, "gamma": 0.95}
+    )
+    assert dict(settings.env_kwargs) == manager.env_kwargs == {"max_episode_steps": 50}
+    assert settings.n_timesteps == manager.n_timesteps == 100_000
+
+
+@pytest.mark.parametrize(
+    "key, value, reason",
+    [
+        ("policy_kwargs", "dict(activation_fn=nn.Relu)", "cannot evaluate 'dict(activation_fn=nn.Relu)'"),
+        ("policy_kwargs", "dict(lstm_hiden_size=64)", "did you mean 'lstm_hidden_size'"),
+        ("gate_kwargs", "dict(n_seeds=2", "cannot evaluate"),
+        ("learning_rate", "lin_fast", "a string must be a schedule 'lin_<initial value>'"),
+    ],
+)
+def test_bad_entry_string_gives_one_error_naming_the_key_on_both_paths(
+    key: str, value: str, reason: str, tmp_path: Path
+) -> None:
+    from sb3_core.evidence import sweep
+
+    config = write_entry(tmp_path, "core", {**CORE_ENTRY, key: value})
+    manager = zoo_manager("core", config)
+    hyperparams, _ = manager.read_hyperparameters()
+    with pytest.raises(HyperparameterError) as zoo_error:
+        manager._preprocess_hyperparams(hyperparams)
+    run = sweep_run("core", tmp_path)
+    with pytest.raises(HyperparameterError) as sweep_error:
+        sweep.resolve_run(run)
+    assert zoo_error.value.key == sweep_error.value.key == key
+    message = str(sweep_error.value)
+    assert message == str(zoo_error.value)
+    assert (
+        message.startswith(f"bad hyperparameter '{key}' for core in {config}, entry '{LANE}': ") and reason in message
+    )
 
 
 # ------------------------------------------------------------------------------------------------- samplers
@@ -263,6 +383,7 @@ def test_zoo_own_script_with_auto_registration(tmp_path: Path) -> None:
 
 BAD_ENTRIES = {
     "gate_kwags": "gate_kwags: {n_seeds: 2}",
+    "policy_kwargs": 'policy_kwargs: "dict(activation_fn=nn.Relu)"',
     "cvar_alpha": "cvar_alpha: 2.0",
     "gate_kwargs": "gate_kwargs: {n_seeds: 0}",
     "n_steps": "n_steps: 100",

@@ -12,34 +12,49 @@ Programmatic use::
     zoo_plugin.register()
     from rl_zoo3.train import train  # reads sys.argv like the zoo's script
 
+A hyperparameter entry becomes an algorithm, its constructor arguments and its environment settings through
+:func:`resolve_entry`, the one path of the zoo plugin and of the evidence sweep::
+
+    resolved = zoo_plugin.resolve_entry("core", entry, {"gate": False})
+    model = resolved.algo_class(env=env, seed=0, **resolved.kwargs)
+
 Default hyperparameters are in ``hyperparams/<algo>.yml`` of the repository (also for the zoo's ``ppo`` and
 ``ppo_lstm`` on ``sb3_core/...`` ids); ``--conf-file`` replaces them.
 """
 
+from zoo_plugin.entry import EnvSettings, ResolvedEntry, resolve_entry, zoo_namespace
 from zoo_plugin.registration import (
     ENV_PREFIX,
     HYPERPARAMS_ENV_VAR,
     ZOO_ALGOS,
     ZOO_ALGOS_WITH_OUR_DEFAULTS,
     GateEnvFactory,
+    algorithm_class,
     available_algorithms,
     default_config,
     hyperparams_dir,
     register,
 )
-from zoo_plugin.validation import ZOO_KEYS, EntrySource, HyperparameterError
+from zoo_plugin.validation import KWARGS_STRING_KEYS, SCHEDULE_KEYS, ZOO_KEYS, EntrySource, HyperparameterError
 
 __all__ = [
     "ENV_PREFIX",
     "HYPERPARAMS_ENV_VAR",
+    "KWARGS_STRING_KEYS",
+    "SCHEDULE_KEYS",
     "ZOO_ALGOS",
     "ZOO_ALGOS_WITH_OUR_DEFAULTS",
     "ZOO_KEYS",
     "EntrySource",
+    "EnvSettings",
     "GateEnvFactory",
     "HyperparameterError",
+    "ResolvedEntry",
+    "algorithm_class",
     "available_algorithms",
     "default_config",
     "hyperparams_dir",
     "register",
+    "resolve_entry",
+    "zoo_namespace",
 ]

@@ -8,9 +8,11 @@ once; the zoo's own algorithms keep their behaviour except for the default file 
 
 - ``__init__``: without ``--conf-file``, our algorithms read ``<repo>/hyperparams/<algo>.yml``, and so do
   ``ppo`` / ``ppo_lstm`` on ``sb3_core/...`` ids (the zoo's files have no entry for them);
-- ``_preprocess_hyperparams``: the entry of our algorithms is checked before any env is built
-  (:mod:`zoo_plugin.validation`); ``gate_kwargs`` / ``gate_env_kwargs`` may be ``"dict(...)"`` strings like
-  ``policy_kwargs``; ``normalize_kwargs`` is passed to ``VecNormalize`` (the zoo would hand it to the model);
+- ``_preprocess_hyperparams``: the entry of our algorithms is checked and evaluated before any env is built, by
+  :func:`zoo_plugin.entry.resolve_entry` (the evidence sweep's path too): its constructor arguments are the
+  model's, and the zoo's own processing gets the zoo keys only (environments, normalisation, wrappers,
+  callbacks); ``gate_kwargs`` / ``gate_env_kwargs`` may be ``"dict(...)"`` strings like ``policy_kwargs``;
+  ``normalize_kwargs`` is passed to ``VecNormalize`` (the zoo would hand it to the model);
 - ``_preprocess_action_noise`` (right after the training env exists): the policy is built once for the env's
   spaces; CORE's gate gets the entry's ``env_wrapper`` (its matched envs are plain ``gym.make`` otherwise).
 
@@ -33,14 +35,8 @@ from collections.abc import Callable, Mapping
 from pathlib import Path
 from typing import Any
 
-from zoo_plugin.validation import (
-    EntrySource,
-    HyperparameterError,
-    check_constructor_values,
-    check_entry_keys,
-    check_policy,
-    eval_kwargs_string,
-)
+from zoo_plugin.entry import ResolvedEntry, resolve_entry
+from zoo_plugin.validation import EntrySource, HyperparameterError, check_policy
 
 __all__ = [
     "ENV_PREFIX",
@@ -48,6 +44,7 @@ __all__ = [
     "ZOO_ALGOS",
     "ZOO_ALGOS_WITH_OUR_DEFAULTS",
     "GateEnvFactory",
+    "algorithm_class",
     "available_algorithms",
     "default_config",
     "hyperparams_dir",
@@ -109,6 +106,22 @@ def available_algorithms() -> dict[str, type]:
     return found
 
 
+def algorithm_class(algo: str) -> type:
+    """The class of a zoo algorithm name: ours (:data:`ZOO_ALGOS`) or one of RL-Zoo's (``ppo``, ``ppo_lstm``, ...).
+
+    :param algo: the zoo's algorithm name
+    :raises ValueError: for a name neither sb3_core nor RL-Zoo provides
+    """
+    ours = available_algorithms()
+    if algo in ours:
+        return ours[algo]
+    from rl_zoo3.utils import ALGOS
+
+    if algo not in ALGOS:
+        raise ValueError(f"unknown algorithm {algo!r}; known: {', '.join(sorted({*ours, *ALGOS}))}")
+    return ALGOS[algo]
+
+
 def register() -> list[str]:
     """Make ``core``, ``ppo_cvar`` and ``trpo_u`` usable by RL-Zoo's train, enjoy and ``-optimize``.
 
@@ -157,13 +170,6 @@ def _patch(cls: type, name: str, wrapper: Callable[[Callable[..., Any]], Callabl
 def _ours(manager: Any) -> type | None:
     """Our algorithm class when the experiment uses one."""
     return available_algorithms().get(manager.algo) if manager.algo in ZOO_ALGOS else None
-
-
-def _zoo_namespace() -> dict[str, Any]:
-    """Globals the zoo evaluates ``policy_kwargs`` strings in (``nn``, ``th``, ...)."""
-    import rl_zoo3.exp_manager as exp_manager
-
-    return vars(exp_manager)
 
 
 def _entry_name(manager: Any) -> str:
@@ -241,35 +247,42 @@ def _wrap_init(original: Callable[..., None]) -> Callable[..., None]:
     return __init__
 
 
+def _zoo_hyperparams(resolved: ResolvedEntry) -> dict[str, Any]:
+    """What the zoo's own ``_preprocess_hyperparams`` gets: the zoo keys of the resolved entry, evaluated.
+
+    ``normalize`` carries the ``VecNormalize`` arguments (``gamma`` and ``normalize_kwargs`` included), so the zoo
+    adds nothing to them; ``env_kwargs`` and ``monitor_kwargs`` are passed only when the entry sets them (the zoo
+    keeps its ``--env-kwargs`` otherwise).
+    """
+    settings = resolved.env
+    given = resolved.hyperparams
+    zoo: dict[str, Any] = {
+        "n_timesteps": settings.n_timesteps,
+        "n_envs": settings.n_envs,
+        "normalize": dict(settings.normalize_kwargs) if settings.normalize else False,
+    }
+    for key in ("env_wrapper", "vec_env_wrapper", "frame_stack", "callback"):
+        if key in given:
+            zoo[key] = given[key]
+    if "env_kwargs" in given:
+        zoo["env_kwargs"] = dict(settings.env_kwargs)
+    if "monitor_kwargs" in given:
+        zoo["monitor_kwargs"] = dict(settings.monitor_kwargs)
+    return zoo
+
+
 def _wrap_preprocess_hyperparams(original: Callable[..., Any]) -> Callable[..., Any]:
     @functools.wraps(original)
     def _preprocess_hyperparams(self: Any, hyperparams: dict[str, Any]) -> Any:
-        algo_class = _ours(self)
-        if algo_class is None:
+        if _ours(self) is None:
             return original(self, hyperparams)
-        source = _source(self)
-        namespace = _zoo_namespace()
-        check_entry_keys(source, hyperparams, algo_class, namespace, n_timesteps_given=self.n_timesteps > 0)
-        if "n_timesteps" not in hyperparams:
-            # -n was given (checked): the zoo deletes the key unconditionally
-            hyperparams["n_timesteps"] = self.n_timesteps
-        for key in ("gate_kwargs", "gate_env_kwargs"):
-            if key in hyperparams:
-                hyperparams[key] = eval_kwargs_string(hyperparams[key], namespace)
-        if hyperparams.get("frame_stack") and self.algo == "core" and hyperparams.get("gate", True):
-            raise HyperparameterError(
-                source,
-                "frame_stack",
-                "CORE's gate evaluates on plain gym envs and cannot stack frames (use a recurrent policy, an "
-                "env_wrapper, or gate: false)",
-            )
-        normalize_kwargs = hyperparams.pop("normalize_kwargs", None)
-        self._sb3_core_env_wrapper = hyperparams.get("env_wrapper")
-        processed, env_wrapper, callbacks, vec_env_wrapper = original(self, hyperparams)
-        if normalize_kwargs:
-            self.normalize_kwargs.update(normalize_kwargs)
-        check_constructor_values(source, processed, algo_class)
-        return processed, env_wrapper, callbacks, vec_env_wrapper
+        n_timesteps = self.n_timesteps if self.n_timesteps > 0 else None
+        resolved = resolve_entry(self.algo, hyperparams, source=_source(self), n_timesteps=n_timesteps)
+        self._sb3_core_env_wrapper = resolved.env.env_wrapper
+        # The zoo sets up its environments, normalisation, wrappers and callbacks from the zoo keys; the model's
+        # arguments are those of resolve_entry (what the sweep gives the same entry)
+        _, env_wrapper, callbacks, vec_env_wrapper = original(self, _zoo_hyperparams(resolved))
+        return dict(resolved.kwargs), env_wrapper, callbacks, vec_env_wrapper
 
     return _preprocess_hyperparams
 

@@ -6,12 +6,15 @@ here run on the entry as read from the YAML file (and ``--hyperparams``) and rai
 :class:`HyperparameterError` that names the file, the env entry and the key:
 
 1. :func:`check_entry_keys`: every key is a zoo key (:data:`ZOO_KEYS`) or a constructor parameter; zoo-side
-   values (``n_timesteps``, ``n_envs``, ``normalize``, wrappers, callbacks, ``policy_kwargs`` strings,
-   ``lin_<x>`` schedules) are well formed.
-2. :func:`check_constructor_values`: the constructor arguments after the zoo's own pre-processing pass the
+   values (``n_timesteps``, ``n_envs``, ``normalize``, ``env_kwargs``, wrappers, callbacks, ``policy_kwargs``
+   strings, ``lin_<x>`` schedules) are well formed.
+2. :func:`check_constructor_values`: the constructor arguments, evaluated as the zoo evaluates them, pass the
    algorithm's validation (it is called with ``env=None`` and ``_init_setup_model=False``: nothing is built)
    and simple type checks against the constructor's annotations (an ``int`` parameter gets an integer).
 3. :func:`check_policy`: the policy can be built for the training env's spaces with ``policy_kwargs``.
+
+:func:`zoo_plugin.entry.resolve_entry` runs the first two and evaluates the entry; the zoo plugin and the evidence
+sweep both go through it.
 """
 
 from __future__ import annotations
@@ -26,6 +29,8 @@ from typing import Any
 import torch as th
 
 __all__ = [
+    "KWARGS_STRING_KEYS",
+    "SCHEDULE_KEYS",
     "ZOO_KEYS",
     "EntrySource",
     "HyperparameterError",
@@ -54,8 +59,11 @@ ZOO_KEYS: frozenset[str] = frozenset(
 
 # Constructor parameters that are never hyperparameters of an entry (the zoo passes them itself)
 _RESERVED = frozenset({"self", "env", "tensorboard_log", "verbose", "seed", "device", "_init_setup_model"})
-# Entry keys evaluated as Python when given as strings (the zoo's own convention for policy_kwargs)
-_KWARGS_STRING_KEYS = ("policy_kwargs", "gate_kwargs", "gate_env_kwargs")
+#: Constructor arguments evaluated as Python when given as ``"dict(...)"`` strings (the zoo's convention for
+#: ``policy_kwargs``, extended to CORE's gate settings).
+KWARGS_STRING_KEYS: tuple[str, ...] = ("policy_kwargs", "gate_kwargs", "gate_env_kwargs")
+#: Constructor arguments RL-Zoo turns into schedules (``lin_<x>`` strings, numbers), as its ``_preprocess_schedules``.
+SCHEDULE_KEYS: tuple[str, ...] = ("learning_rate", "clip_range", "clip_range_vf", "delta_std")
 
 
 class HyperparameterError(ValueError):
@@ -113,7 +121,8 @@ def eval_kwargs_string(value: Any, namespace: Mapping[str, Any] | None = None) -
     """Evaluate a ``"dict(...)"`` string the way RL-Zoo evaluates ``policy_kwargs`` (other values pass through).
 
     :param value: the entry's value
-    :param namespace: globals of the evaluation (the zoo uses its ``exp_manager`` module: ``nn``, ``th``, ...)
+    :param namespace: globals of the evaluation (:func:`zoo_plugin.entry.zoo_namespace`: those of the zoo's
+        ``exp_manager`` module, ``nn``, ``th``, ...)
     :return: the evaluated value
     """
     if not isinstance(value, str):
@@ -123,6 +132,18 @@ def eval_kwargs_string(value: Any, namespace: Mapping[str, Any] | None = None) -
 
 def _is_number(value: Any) -> bool:
     return isinstance(value, (int, float)) and not isinstance(value, bool)
+
+
+def _is_linear_schedule(value: str) -> bool:
+    """``lin_<initial value>``, which the zoo splits at the underscore and reads with ``float()``."""
+    parts = value.strip().split("_")
+    if len(parts) != 2 or parts[0] != "lin":
+        return False
+    try:
+        float(parts[1])
+    except ValueError:
+        return False
+    return True
 
 
 def check_entry_keys(
@@ -183,11 +204,20 @@ def check_entry_keys(
             raise HyperparameterError(source, "normalize_kwargs", "must be a mapping of VecNormalize arguments")
         if normalize is False:
             raise HyperparameterError(source, "normalize_kwargs", "needs normalize: true")
-    for key in ("learning_rate", "clip_range"):
+    for key in SCHEDULE_KEYS:
         value = hyperparams.get(key)
-        if isinstance(value, str) and not re.fullmatch(r"lin_[-+0-9.eE]+", value.strip()):
+        if isinstance(value, str) and not _is_linear_schedule(value):
             raise HyperparameterError(source, key, f"a string must be a schedule 'lin_<initial value>', got {value!r}")
-    for key in _KWARGS_STRING_KEYS:
+    for key in ("env_kwargs", "monitor_kwargs"):
+        value = hyperparams.get(key)
+        if key == "monitor_kwargs" and isinstance(value, str):
+            try:
+                value = eval_kwargs_string(value, namespace)
+            except Exception as error:
+                raise HyperparameterError(source, key, f"cannot evaluate {hyperparams[key]!r}: {error}") from None
+        if value is not None and not isinstance(value, Mapping):
+            raise HyperparameterError(source, key, f"must be a mapping of keyword arguments, got {value!r}")
+    for key in KWARGS_STRING_KEYS:
         if key not in hyperparams:
             continue
         try:

@@ -7,6 +7,12 @@ matched seeds under each of the suite's shift presets (deterministic actions, th
 method). Each run leaves one JSON file (schema 1, :func:`write_result`) written atomically, so a killed sweep
 resumed with the same command skips what finished and redoes what did not.
 
+An entry becomes a model exactly as in ``sb3-core-zoo train``: :func:`zoo_plugin.resolve_entry` checks and
+evaluates it for both (``"dict(...)"`` strings in the zoo's namespace, ``lin_<x>`` schedules, ``VecNormalize``
+arguments with the entry's ``gamma``). The entry's ``env_kwargs`` reach the training envs and the final
+evaluation's; there the sweep's ``preset`` replaces an entry's ``preset`` (which sets the training shift).
+The warnings of a run are kept in its record (``"warnings"``), sb3_core's whatever the process's filters.
+
 Backends: ``local`` (one fresh process per run, at most ``workers`` at a time, one torch thread each: a run
 that crashes, even by a signal, is recorded as failed and the others go on) and ``ray`` (one Ray task per run;
 ``address`` joins a cluster, none starts Ray on the local cores). The same result files come out of both.
@@ -29,7 +35,7 @@ import warnings
 from collections.abc import Callable, Iterable, Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 import yaml
@@ -37,6 +43,9 @@ import yaml
 from sb3_core.common.files import atomic_write_text
 from sb3_core.envs.registration import fast_lane_id, metaworld_id
 from sb3_core.envs.seeding import METAWORLD_TASKS
+
+if TYPE_CHECKING:
+    from zoo_plugin import ResolvedEntry
 
 SCHEMA_VERSION = 1
 #: First held-out evaluation seed: far from the training seeds (0, 1, ...) and the gate's draws.
@@ -110,17 +119,10 @@ class Method:
 
     @property
     def algo_class(self) -> type:
-        if self.zoo_algo == "ppo":
-            from stable_baselines3 import PPO
+        """The class the zoo runs for :attr:`zoo_algo` (sb3_core's, SB3's PPO, sb3-contrib's RecurrentPPO)."""
+        from zoo_plugin import algorithm_class
 
-            return PPO
-        if self.zoo_algo == "ppo_lstm":
-            from sb3_contrib import RecurrentPPO
-
-            return RecurrentPPO
-        import sb3_core
-
-        return {"core": sb3_core.CORE, "ppo_cvar": sb3_core.PPOCVaR, "trpo_u": sb3_core.TRPOU}[self.zoo_algo]
+        return algorithm_class(self.zoo_algo)
 
 
 #: The reference, its ablations (full, no-gate, separate gate, no-robust, no-history, no-history + no-gate) and
@@ -369,6 +371,10 @@ class RunSpec:
         return f"{task_name(self.task)}__{self.method}__seed{self.seed}"
 
 
+#: Zoo keys of an entry the sweep runner does not apply (it rejects them rather than ignore them).
+UNSUPPORTED_KEYS = frozenset({"env_wrapper", "vec_env_wrapper", "frame_stack", "callback"})
+
+
 def _hyperparams_folder(folder: str | None) -> str:
     if folder is not None:
         return folder
@@ -377,9 +383,16 @@ def _hyperparams_folder(folder: str | None) -> str:
     return str(hyperparams_dir())
 
 
-def load_entry(run: RunSpec) -> dict[str, Any]:
-    """The run's hyperparameters: the RL-Zoo entry of its task in ``<hyperparams>/<algo>.yml``, the method's
-    ablation switches, then the spec's overrides (later wins). Keys are checked as the zoo plugin checks them."""
+def resolve_run(run: RunSpec) -> ResolvedEntry:
+    """The run's hyperparameters, checked and evaluated by :func:`zoo_plugin.resolve_entry` (the zoo plugin's path):
+    the RL-Zoo entry of its task in ``<hyperparams>/<algo>.yml``, the method's ablation switches, then the spec's
+    overrides (later wins).
+
+    :raises SpecError: a file or entry is missing, an override is bad, or the entry sets what the sweep does not apply
+    :raises HyperparameterError: a bad value of the file's entry (named as the zoo plugin names it)
+    """
+    from zoo_plugin import EntrySource, HyperparameterError, resolve_entry
+
     method = METHODS[run.method]
     path = os.path.join(_hyperparams_folder(run.hyperparams), f"{method.zoo_algo}.yml")
     if not os.path.isfile(path):
@@ -388,12 +401,10 @@ def load_entry(run: RunSpec) -> dict[str, Any]:
         entries = yaml.safe_load(fh) or {}
     if run.task not in entries:
         raise SpecError(f"{path} has no entry for {run.task!r} (method {run.method!r})")
-    entry = {**entries[run.task], **method.overrides, **run.overrides}
-    from zoo_plugin.validation import EntrySource, HyperparameterError, check_entry_keys
-
+    source = EntrySource(method.zoo_algo, path, run.task)
     try:
-        check_entry_keys(
-            EntrySource(method.zoo_algo, path, run.task), entry, method.algo_class, _zoo_namespace(), False
+        resolved = resolve_entry(
+            method.zoo_algo, entries[run.task], {**method.overrides, **run.overrides}, source=source
         )
     except HyperparameterError as error:
         if error.key in run.overrides:
@@ -402,35 +413,16 @@ def load_entry(run: RunSpec) -> dict[str, Any]:
                 f"'{run.task}'): {error.reason}"
             ) from error
         raise
-    unsupported = sorted({"env_wrapper", "vec_env_wrapper", "frame_stack", "callback"} & set(entry))
+    unsupported = sorted(UNSUPPORTED_KEYS & set(resolved.hyperparams))
     if unsupported:
         raise SpecError(f"{path}, entry {run.task!r}: the sweep runner does not apply {unsupported}")
-    return entry
+    return resolved
 
 
-def _zoo_namespace() -> dict[str, Any]:
-    import torch as th
-    from torch import nn
-
-    return {"nn": nn, "th": th, "np": np}
-
-
-def _constructor_kwargs(entry: Mapping[str, Any]) -> tuple[str, dict[str, Any]]:
-    """Split an entry into the policy name and constructor kwargs (``*_kwargs`` strings and ``lin_`` schedules
-    evaluated as RL-Zoo evaluates them)."""
-    from rl_zoo3.utils import linear_schedule
-
-    from zoo_plugin.validation import _KWARGS_STRING_KEYS, ZOO_KEYS, eval_kwargs_string
-
-    # Wrappers, frame_stack and callbacks were rejected by load_entry: the zoo keys left are read by the caller
-    kwargs = {k: v for k, v in entry.items() if k not in ZOO_KEYS and k != "policy"}
-    for key in _KWARGS_STRING_KEYS:
-        if key in kwargs:
-            kwargs[key] = eval_kwargs_string(kwargs[key], _zoo_namespace())
-    for key, value in list(kwargs.items()):
-        if isinstance(value, str) and value.startswith("lin_"):
-            kwargs[key] = linear_schedule(float(value[len("lin_") :]))
-    return str(entry.get("policy", "MlpPolicy")), kwargs
+def load_entry(run: RunSpec) -> dict[str, Any]:
+    """The run's hyperparameter entry as resolved (file, ablation switches, overrides), checked by
+    :func:`resolve_run`."""
+    return dict(resolve_run(run).hyperparams)
 
 
 def _versions(task: str) -> dict[str, str]:
@@ -497,12 +489,18 @@ def _new_record(run: RunSpec) -> dict[str, Any]:
         "gate_log": None,
         "resumed_from": None,
         "error": None,
+        "warnings": None,
         "host": platform.node(),
     }
 
 
 def execute_run(run: RunSpec, checkpoint_dir: str | None = None) -> dict[str, Any]:
     """Train and evaluate one run; never raises for a failure of the run itself (the record says failed).
+
+    The warnings of the run (sb3_core's always, such as a ``CheckpointWarning`` for a damaged checkpoint skipped,
+    and the others that the process's filters show) are listed in the record's ``"warnings"`` (category,
+    message, where, count) and issued again, once each, when the run is over: a worker prints them on its
+    stderr, a caller's filters see them.
 
     :param run: the run
     :param checkpoint_dir: the run's checkpoint folder. CORE, PPO-CVaR and TRPO-U save a run checkpoint there
@@ -512,7 +510,8 @@ def execute_run(run: RunSpec, checkpoint_dir: str | None = None) -> dict[str, An
     :return: the result record (schema 1) with the gate log's lines under ``"_gate_log_lines"``
     """
     record = _new_record(run)
-    with tempfile.TemporaryDirectory(prefix="sb3_core_run_") as tmp:
+    with tempfile.TemporaryDirectory(prefix="sb3_core_run_") as tmp, warnings.catch_warnings(record=True) as caught:
+        _filter_run_warnings()
         log_path = os.path.join(checkpoint_dir or tmp, "gate.jsonl")
         try:
             _train_and_evaluate(run, record, log_path, checkpoint_dir)
@@ -526,11 +525,58 @@ def execute_run(run: RunSpec, checkpoint_dir: str | None = None) -> dict[str, An
         if os.path.isfile(log_path):
             with open(log_path, encoding="utf-8") as fh:
                 record["_gate_log_lines"] = [line for line in fh.read().split("\n") if line.strip()]
+    record["warnings"] = _issue_again(caught)
     return record
 
 
+def _filter_run_warnings() -> None:
+    """Inside ``catch_warnings``: the process's filters, and sb3_core's warnings always, whatever those say.
+
+    No third-party warning is filtered out: sweep runs of every method on the fast lanes and MetaWorld (local
+    and Ray backends, resumed runs included) issue none that the process's default filters show, and one that
+    shows up says something about the run (SB3's truncated mini-batch warning for an override, for one).
+    """
+    from sb3_core.common.checkpoints import CheckpointWarning
+
+    # Inserted last, so first in the list: no filter of the process hides them
+    warnings.filterwarnings("always", module=r"sb3_core(\.|$)")
+    warnings.filterwarnings("always", category=CheckpointWarning)
+
+
+def _category_name(category: type[Warning]) -> str:
+    return (
+        category.__qualname__ if category.__module__ == "builtins" else f"{category.__module__}.{category.__qualname__}"
+    )
+
+
+def _issue_again(caught: Sequence[warnings.WarningMessage]) -> list[dict[str, Any]]:
+    """The distinct warnings a run recorded (with their count), each issued again once for the caller's filters."""
+    distinct: dict[tuple[str, str, str, int], dict[str, Any]] = {}
+    first: list[warnings.WarningMessage] = []
+    for caught_warning in caught:
+        key = (
+            _category_name(caught_warning.category),
+            str(caught_warning.message),
+            caught_warning.filename,
+            caught_warning.lineno,
+        )
+        if key in distinct:
+            distinct[key]["count"] += 1
+            continue
+        category, message, filename, lineno = key
+        distinct[key] = {"category": category, "message": message, "filename": filename, "lineno": lineno, "count": 1}
+        first.append(caught_warning)
+    for caught_warning in first:
+        try:
+            warnings.warn_explicit(
+                caught_warning.message, caught_warning.category, caught_warning.filename, caught_warning.lineno
+            )
+        except Warning:
+            pass  # the caller's filters turn it into an error: it is in the record, the run is not failed for it
+    return list(distinct.values())
+
+
 def _train_and_evaluate(run: RunSpec, record: dict[str, Any], gate_log_path: str, checkpoint_dir: str | None) -> None:
-    warnings.filterwarnings("ignore")
     import torch as th
     from stable_baselines3.common.callbacks import BaseCallback, CallbackList
     from stable_baselines3.common.env_util import make_vec_env
@@ -541,31 +587,28 @@ def _train_and_evaluate(run: RunSpec, record: dict[str, Any], gate_log_path: str
     from sb3_core.common.base import CheckpointError, RiskAwareOnPolicyAlgorithm
     from sb3_core.common.checkpoints import RunCheckpointCallback, list_checkpoints, resume
     from sb3_core.core import CORE
-    from zoo_plugin.validation import eval_kwargs_string
 
     th.set_num_threads(1)
-    entry = load_entry(run)
-    method = METHODS[run.method]
-    record["algo"] = method.algo_class.__name__
-    record["config"] = _json_safe(entry)
+    resolved = resolve_run(run)
+    algo_class = resolved.algo_class
+    settings = resolved.env
+    record["algo"] = algo_class.__name__
+    record["config"] = _json_safe(resolved.hyperparams)
     record["versions"] = _versions(run.task)
 
-    is_metaworld = "MetaWorld" in run.task
-    monitor_kwargs = {"info_keywords": ("success",)} if is_metaworld else None
+    monitor_kwargs = dict(settings.monitor_kwargs)
+    if "MetaWorld" in run.task:
+        monitor_kwargs.setdefault("info_keywords", ("success",))
     env = make_vec_env(
         run.task,
-        n_envs=int(entry.get("n_envs", 1)),
+        n_envs=settings.n_envs,
         seed=run.seed,
-        env_kwargs=eval_kwargs_string(entry.get("env_kwargs"), _zoo_namespace()),
-        monitor_kwargs=monitor_kwargs,
+        env_kwargs=dict(settings.env_kwargs),
+        monitor_kwargs=monitor_kwargs or None,
     )
-    normalize = entry.get("normalize", False)
-    if normalize:
-        norm_kwargs = eval_kwargs_string(normalize, _zoo_namespace()) if isinstance(normalize, str) else {}
-        norm_kwargs = {**norm_kwargs, **(eval_kwargs_string(entry.get("normalize_kwargs"), _zoo_namespace()) or {})}
-        env = VecNormalize(env, **norm_kwargs)
-    policy, kwargs = _constructor_kwargs(entry)
-    resumable = checkpoint_dir is not None and issubclass(method.algo_class, RiskAwareOnPolicyAlgorithm)
+    if settings.normalize:
+        env = VecNormalize(env, **settings.normalize_kwargs)
+    resumable = checkpoint_dir is not None and issubclass(algo_class, RiskAwareOnPolicyAlgorithm)
     curve: dict[str, list[Any]] = {"timesteps": [], "mean_return": [], "success_rate": []}
     curve_path = os.path.join(checkpoint_dir, "curve.json") if resumable and checkpoint_dir else None
     model: Any = None
@@ -573,7 +616,7 @@ def _train_and_evaluate(run: RunSpec, record: dict[str, Any], gate_log_path: str
         # A killed sweep: continue this run from its newest good checkpoint (resume falls back past damaged
         # ones, with a warning each, and raises when none loads: then the run starts over)
         try:
-            model = resume(method.algo_class, checkpoint_dir, env)
+            model = resume(algo_class, checkpoint_dir, env)
         except CheckpointError:
             model = None
     resumed = model is not None
@@ -586,7 +629,7 @@ def _train_and_evaluate(run: RunSpec, record: dict[str, Any], gate_log_path: str
             keep = [i for i, t in enumerate(saved["timesteps"]) if t <= model.num_timesteps]
             curve = {key: [saved[key][i] for i in keep] for key in curve}
     else:
-        model = method.algo_class(policy, env, seed=run.seed, verbose=0, **kwargs)
+        model = algo_class(env=env, seed=run.seed, verbose=0, **resolved.kwargs)
 
     class _Curve(BaseCallback):
         """SB3's rollout/ep_rew_mean (mean of the last 100 training episodes) at the end of every rollout."""
@@ -628,7 +671,8 @@ def _train_and_evaluate(run: RunSpec, record: dict[str, Any], gate_log_path: str
         model.close_gate_envs()
     record["curve"] = curve if any(v is not None for v in curve["success_rate"]) else {**curve, "success_rate": None}
 
-    # The final matched evaluation: the same held-out seeds for every method, one pass per preset
+    # The final matched evaluation: the same held-out seeds for every method, one pass per preset, in envs made
+    # with the entry's env_kwargs; the sweep's preset replaces an entry's 'preset' (the training one)
     start = time.perf_counter()
     normalizer = env.normalize_obs if isinstance(env, VecNormalize) else None
     presets: dict[str, Any] = {}
@@ -639,7 +683,7 @@ def _train_and_evaluate(run: RunSpec, record: dict[str, Any], gate_log_path: str
             list(run.eval_seeds),
             deterministic=True,
             obs_normalizer=normalizer,
-            env_kwargs={"preset": preset},
+            env_kwargs={**settings.env_kwargs, "preset": preset},
         )
         presets[preset] = {
             "returns": episodes.returns.tolist(),
@@ -727,6 +771,10 @@ class _Progress:
         else:
             error = record.get("error") or {}
             status = f"FAILED: {error.get('type')}: {error.get('message')}"
+        caught = record.get("warnings") or []
+        if caught:
+            first = caught[0]
+            status += f"; {len(caught)} warning(s), first {first['category']}: {first['message'][:120]}"
         print(
             f"[{self.done}/{self.todo}] {record['run_id']}: {status}; elapsed {elapsed / 60:.1f} min, "
             f"ETA {eta / 60:.1f} min",
