@@ -49,6 +49,25 @@ FACTORS: dict[str, tuple[str, dict[str, Any]]] = {
     "gate_behaviour_weight_inf": ("core", {"max_behaviour_weight": 1e9}),
     # The paired gate with the zoo's gSDE (the pendulum lane of core.yml has it off)
     "gate_with_sde": ("core", {"use_sde": True, "sde_sample_freq": 4}),
+    # The paired gate scoring whole episodes: a window of pairs (and the matched reset that ends it) waits for
+    # every pair's episodes to end, so training episodes are not cut at the scoring horizon
+    "gate_whole_episodes": ("core", {"gate_horizon": None}),
+    # The paired gate without common random numbers: pair members reset with one seed but draw their own
+    # action noise (less power per pair, but the two episodes are not near-duplicates as training data)
+    "gate_independent_noise": ("core", {"gate_common_noise": False, "cvar_trajectory": "segment"}),
+    # The paired gate taking only the pairs a decision needs (every unscored step acted by the working actor, the
+    # envs reseeded apart once the quota is met), with the CVaR of the earlier runs, to compare with them
+    "gate_quota_segment": ("core", {"cvar_trajectory": "segment"}),
+    "gate_quota_segment_whole_episodes": ("core", {"cvar_trajectory": "segment", "gate_horizon": None}),
+    # Rollback only when the candidate is worse by more than 2 paired standard errors (1 in the lanes' profile):
+    # with 4 pairs a decision, a candidate as good as its incumbent fell below -1 SE about one time in five
+    "gate_rollback_2se_segment": (
+        "core",
+        {
+            "cvar_trajectory": "segment",
+            "gate_kwargs": {"n_seeds": 4, "threshold_rule": "anchored", "z_yellow": 2.0, "z_green": 0.0},
+        },
+    ),
 }
 
 

@@ -160,6 +160,14 @@ def run_one(
         env.training = False
         normalizer = env.normalize_obs
     (episodes,) = matched_evaluate(model, env_id, eval_seeds, deterministic=True, obs_normalizer=normalizer)
+    working_returns = None
+    if getattr(model, "_working", None) is not None:
+        # Diagnostic: the gated run deploys its incumbent; the working actor (its last, unjudged update) beside it
+        deployed = model.actor_state()
+        model.load_actor_state(model._working)
+        (working,) = matched_evaluate(model, env_id, eval_seeds, deterministic=True, obs_normalizer=normalizer)
+        model.load_actor_state(deployed)
+        working_returns = [float(r) for r in working.returns]
     record = {
         "lane": lane,
         "variant": variant,
@@ -176,6 +184,7 @@ def run_one(
         "returns": [float(r) for r in episodes.returns],
         "mean_return": float(np.mean(episodes.returns)),
         "gate": _gate_summary(model),
+        "working_actor_returns": working_returns,
         "not_applied": dropped,
         "settings": {k: repr(v) for k, v in kwargs.items()},
         "versions": _versions(),

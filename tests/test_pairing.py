@@ -16,7 +16,7 @@ from stable_baselines3.common.vec_env import DummyVecEnv, VecNormalize
 import sb3_core.envs  # noqa: F401  (registers the lanes)
 from sb3_core import CORE
 from sb3_core.common.gate import GateDecision, get_gate_profile, has_evidence, no_evidence_decision
-from sb3_core.common.pairing import CANDIDATE, INCUMBENT, MatchedPairs
+from sb3_core.common.pairing import CANDIDATE, INCUMBENT, WORKING, MatchedPairs
 
 LANE = "sb3_core/CartPoleNoVel-Shift-v0"
 SMALL = dict(n_steps=32, batch_size=64, n_epochs=2, seed=0, policy_kwargs=dict(rnn_hidden_size=16))
@@ -73,6 +73,39 @@ def test_horizon_caps_the_scored_steps() -> None:
     taken = pairs.take()
     np.testing.assert_allclose(taken.incumbent_returns, [2.0])
     np.testing.assert_allclose(taken.candidate_returns, [6.0])
+
+
+def test_unscored_envs_act_with_the_working_actor_and_the_quota_stops_pairing() -> None:
+    pairs = MatchedPairs(n_envs=5, n_steps=4, seed=0, quota=2)
+    assert pairs.acting_roles().tolist() == [WORKING] * 5  # before the first matched reset
+    pairs.matched_reset()
+    pairs.begin_rollout()
+    assert pairs.acting_roles().tolist() == [INCUMBENT, CANDIDATE, INCUMBENT, CANDIDATE, WORKING]
+    # Slot 0's incumbent episode ends: that env acts with the working actor until the next window
+    pairs.step(0, np.ones(5), np.array([True, False, False, False, False]))
+    assert pairs.acting_roles().tolist() == [WORKING, CANDIDATE, INCUMBENT, CANDIDATE, WORKING]
+    # Every slot done and the quota (2 pairs) met: no new window, everyone acts with the working actor
+    pairs.step(1, np.ones(5), np.array([False, True, True, True, False]))
+    assert pairs.quota_met and not pairs.reset_pending
+    assert pairs.acting_roles().tolist() == [WORKING] * 5
+    # ... and the envs restart once, each with a seed of its own (pair members would repeat their starts)
+    assert pairs.free_reset_pending
+    seeds = pairs.free_reset()
+    assert len(set(seeds)) == 5 and not pairs.free_reset_pending
+    pairs.step(2, np.ones(5), np.zeros(5, dtype=bool))
+    assert not pairs.free_reset_pending
+    # A new candidate: pairing starts again
+    pairs.restart()
+    assert pairs.reset_pending and not pairs.quota_met and not pairs.free_reset_pending
+
+
+def test_sequential_pairs_stop_at_the_quota() -> None:
+    pairs = MatchedPairs(n_envs=1, n_steps=8, seed=0, quota=1)
+    (seed,) = pairs.matched_reset()
+    pairs.begin_rollout()
+    assert pairs.step(0, np.array([1.0]), np.array([True])) == seed
+    assert pairs.step(1, np.array([1.0]), np.array([True])) is None  # the pair is complete: no next pair
+    assert pairs.quota_met and pairs.acting_roles().tolist() == [WORKING]
 
 
 def test_sequential_pairs_with_one_env() -> None:
@@ -143,11 +176,39 @@ def test_pairs_meet_the_same_episodes_with_the_same_noise() -> None:
     env = make_vec_env(LANE, n_envs=4, seed=0)
     model = CORE("MlpLstmPolicy", env, **SMALL)
     model.learn(32)  # one rollout from the initial policy on both sides
+    buf = model.rollout_buffer
+    obs, actions = buf.observations, buf.actions
+    # The pair's first episodes (the scored ones), up to the first end; after it, the working actor's own noise
+    ends = np.flatnonzero(buf.episode_starts[1:, 0] > 0.5)
+    first = int(ends[0]) + 1 if ends.size else len(obs)
+    np.testing.assert_array_equal(obs[:first, 0], obs[:first, 1])
+    np.testing.assert_array_equal(actions[:first, 0], actions[:first, 1])
+    assert not np.array_equal(obs[:, 0], obs[:, 2])
+    if ends.size:
+        assert not np.array_equal(actions[first:, 0], actions[first:, 1])
+
+
+def test_without_common_noise_pairs_share_only_their_reset() -> None:
+    # gate_common_noise=False: the same first observation, then each side draws its own action noise
+    env = make_vec_env(LANE, n_envs=4, seed=0)
+    model = CORE("MlpLstmPolicy", env, **SMALL, gate_common_noise=False)
+    model.learn(32)
     obs = model.rollout_buffer.observations
     actions = model.rollout_buffer.actions
-    np.testing.assert_array_equal(obs[:, 0], obs[:, 1])
-    np.testing.assert_array_equal(actions[:, 0], actions[:, 1])
-    assert not np.array_equal(obs[:, 0], obs[:, 2])
+    np.testing.assert_array_equal(obs[0, 0], obs[0, 1])
+    assert not np.array_equal(actions[:, 0], actions[:, 1])
+    assert MatchedPairs.noise_seed(7, stream=1) != MatchedPairs.noise_seed(7)
+
+
+def test_once_the_quota_is_met_pair_members_part_ways() -> None:
+    # Two pairs a decision, two slots: after the first 200-step window all envs restart with seeds of their own,
+    # so the twins (reset with one seed, whose next unseeded resets would repeat each other) no longer start alike
+    env = make_vec_env("Pendulum-v1", n_envs=4, seed=0)
+    model = CORE("MlpLstmPolicy", env, **{**SMALL, "n_steps": 400, "chunk_len": 16}, gate_kwargs=dict(n_seeds=2))
+    model.learn(400)
+    obs = model.rollout_buffer.observations
+    np.testing.assert_array_equal(obs[0, 0], obs[0, 1])
+    assert not np.array_equal(obs[200, 0], obs[200, 1])
 
 
 def test_rollback_leaves_the_incumbent_and_its_optimizer_bit_identical() -> None:

@@ -7,6 +7,11 @@ that reset are the pair: both are training data, and the difference of their ret
 Eq. 6. With a single env the pair is sequential: an incumbent episode, then a candidate episode reset with the
 same seed.
 
+The gate takes only the pairs a decision needs: once the candidate has ``quota`` complete pairs, no new pair
+starts until the next candidate. Every step that no scored episode owns (an env whose pair episode has ended or
+reached the scoring horizon, the odd env out, every env once the quota is met) acts with the working actor, the
+policy the update is moving: those steps are on-policy training data, with their own action noise.
+
 :class:`MatchedPairs` is the bookkeeping only (numpy, no env, no torch): which env acts with which policy, which
 steps of a rollout belong to a scored episode, the returns and uncertainties of the scored episodes, and when a
 pair is complete. The algorithm steps the env and asks it what to do.
@@ -21,6 +26,8 @@ import numpy as np
 
 INCUMBENT = 0
 CANDIDATE = 1
+#: An env that no scored episode holds now: it acts with the working actor (the policy being updated)
+WORKING = 2
 
 
 @dataclass(frozen=True)
@@ -60,29 +67,36 @@ class MatchedPairs:
     """Pairs of scored episodes, incumbent against candidate, in the training envs.
 
     :param n_envs: number of training envs; with 2 or more, envs ``2i`` (incumbent) and ``2i + 1`` (candidate)
-        form pair slot ``i`` and an odd last env acts with the incumbent, unscored; with one env, pairs are
-        sequential
+        form pair slot ``i`` and an odd last env is never scored (it acts with the working actor); with one env,
+        pairs are sequential
     :param n_steps: steps per env per rollout (the shape of :meth:`add_uncertainty`'s array)
     :param horizon: score only the first ``horizon`` steps of an episode (None: the whole episode)
     :param seed: seeds the generator of reset seeds
+    :param quota: complete pairs a decision needs: once a candidate has them, no new pair starts (None: pairs
+        go on until the candidate changes)
     """
 
     n_envs: int
     n_steps: int
     horizon: int | None = None
     seed: int = 0
+    quota: int | None = None
     rng: np.random.Generator = field(init=False)
     roles: np.ndarray = field(init=False)
     # This candidate's scored episodes, appended in pairs: (2j, 2j + 1) = (incumbent, candidate) of pair j
     _episodes: list[_Episode] = field(init=False, default_factory=list)
     _owner: np.ndarray = field(init=False)  # (n_steps, n_envs) index into _episodes of each scored step, or -1
     _reset_pending: bool = field(init=False, default=True)
+    _free_reset_pending: bool = field(init=False, default=False)
+    _freed: bool = field(init=False, default=False)  # this candidate's free reset has happened
 
     def __post_init__(self) -> None:
         if self.n_envs < 1:
             raise ValueError(f"n_envs must be >= 1, got {self.n_envs}")
         if self.horizon is not None and self.horizon < 1:
             raise ValueError(f"horizon must be >= 1 or None, got {self.horizon}")
+        if self.quota is not None and self.quota < 1:
+            raise ValueError(f"quota must be >= 1 or None, got {self.quota}")
         self.rng = np.random.default_rng(np.random.SeedSequence([int(self.seed), 11]))
         self.roles = np.zeros(self.n_envs, dtype=np.int64)
         if not self.sequential:
@@ -103,6 +117,12 @@ class MatchedPairs:
         """Whether the next rollout must start with a matched reset of all envs."""
         return self._reset_pending
 
+    @property
+    def free_reset_pending(self) -> bool:
+        """Whether the envs should restart now with seeds of their own: the quota is met, and the members of a
+        pair, reset with one seed, would otherwise draw the same initial states again at their next resets."""
+        return self._free_reset_pending
+
     def _complete(self) -> list[int]:
         return [
             j for j in range(len(self._episodes) // 2) if self._episodes[2 * j].done and self._episodes[2 * j + 1].done
@@ -113,18 +133,36 @@ class MatchedPairs:
         """Complete pairs of the current candidate."""
         return len(self._complete())
 
+    @property
+    def quota_met(self) -> bool:
+        """Whether the candidate has the pairs its decision needs (then no new pair starts)."""
+        return self.quota is not None and self.n_complete >= self.quota
+
+    def acting_roles(self) -> np.ndarray:
+        """Who acts in each env now: the side of the scored episode it runs (``INCUMBENT`` or ``CANDIDATE``), or
+        ``WORKING`` where no scored episode runs."""
+        acting = np.full(self.n_envs, WORKING, dtype=np.int64)
+        for k in self._active():
+            episode = self._episodes[k]
+            acting[episode.env] = episode.role
+        return acting
+
     def _draw(self) -> int:
         return int(self.rng.integers(0, 2**31 - 1))
 
     @staticmethod
-    def noise_seed(seed: int) -> int:
-        """The action-noise seed of the episodes reset with ``seed`` (both sides of a pair draw the same noise)."""
-        return int(np.random.SeedSequence([seed, 13]).generate_state(1)[0])
+    def noise_seed(seed: int, stream: int = 0) -> int:
+        """The action-noise seed of the episodes reset with ``seed``: both sides of a pair draw the same noise
+        (common random numbers) unless they ask for different ``stream``s."""
+        entropy = [seed, 13] if stream == 0 else [seed, 13, stream]
+        return int(np.random.SeedSequence(entropy).generate_state(1)[0])
 
     def restart(self) -> None:
         """A new candidate: drop every pair so far (they judged another policy); reset the envs next rollout."""
         self._episodes = []
         self._reset_pending = True
+        self._free_reset_pending = False
+        self._freed = False
         if self.sequential:
             self.roles[0] = INCUMBENT
 
@@ -163,6 +201,12 @@ class MatchedPairs:
         seeds += [self._draw() for _ in range(self.n_envs - 2 * self.n_slots)]
         return seeds
 
+    def free_reset(self) -> list[int]:
+        """Reset seeds for all envs at once, every env its own (no pair is scored until the next candidate)."""
+        self._free_reset_pending = False
+        self._freed = True
+        return [self._draw() for _ in range(self.n_envs)]
+
     def _active(self) -> list[int]:
         """Indices of the scored episodes that are running now (one per env at most)."""
         if self.sequential:
@@ -197,10 +241,13 @@ class MatchedPairs:
                 episode.done = True
         if not self.sequential:
             if self._episodes and all(e.done for e in self._episodes):
-                # Every slot has its pair: the next rollout starts with a new matched reset (same candidate)
-                self._reset_pending = True
+                if self.quota_met:
+                    self._free_reset_pending = not self._freed
+                else:
+                    # Every slot has its pair: a new matched reset follows (same candidate)
+                    self._reset_pending = True
             return None
-        if not dones[0] or not self._episodes:
+        if not dones[0] or not self._episodes or self.quota_met:
             return None
         if not self._episodes[-1].done:
             # The incumbent's episode ended: its twin, the candidate's, starts with the same seed

@@ -32,7 +32,7 @@ from sb3_core.common.matched import (
     run_matched_episodes,
     trajectory_uncertainty,
 )
-from sb3_core.common.pairing import CANDIDATE, MatchedPairs
+from sb3_core.common.pairing import CANDIDATE, INCUMBENT, WORKING, MatchedPairs
 from sb3_core.common.policies import RecurrentEnsemblePolicy, gsde_with_noise, sample_with_noise
 from sb3_core.common.records import GateRecord
 
@@ -75,7 +75,9 @@ class CORE(RiskAwareOnPolicyAlgorithm):
     With ``gate_mode="paired"`` (the default) the pairs come from the training rollouts themselves: the envs are
     split into pairs reset with one seed and sharing their action noise; one env of each pair acts with the
     incumbent theta_k, the other with the candidate theta*, and both are training data (the update weights each
-    step by its behaviour policy). The gate spends no env step of its own. With ``gate_mode="separate"``, the
+    step by its behaviour policy). The gate takes only the ``n_seeds`` pairs a decision needs: every step that no
+    scored episode owns acts with the working actor (on-policy data for the update, with its own noise). The gate
+    spends no env step of its own. With ``gate_mode="separate"``, the
     candidate and the incumbent are run on extra matched episodes after each update (counted in the budget).
 
     The parameters of :class:`~sb3_core.common.base.RiskAwareOnPolicyAlgorithm` apply, plus:
@@ -98,6 +100,9 @@ class CORE(RiskAwareOnPolicyAlgorithm):
     :param gate_env_kwargs: separate mode: keyword arguments of ``gym.make`` when ``gate_env`` is an id
     :param gate_horizon: score only the first ``gate_horizon`` steps of each paired episode (separate mode: cap
         the gate episodes); None: whole episodes
+    :param gate_common_noise: paired mode: the two sides of a pair share their action noise (common random
+        numbers: a smaller variance of the paired deltas, but the two episodes of a pair are near-duplicates as
+        training data); False draws each side's noise independently (the reset seeds stay matched)
     :param gate_every: separate mode: judge the candidate every K iterations; in between, updates accumulate
         on a working copy while the committed policy collects the rollouts
     :param gate_deterministic: separate mode: deterministic gate actions; otherwise common random numbers
@@ -157,6 +162,7 @@ class CORE(RiskAwareOnPolicyAlgorithm):
         gate_env: str | Callable[[], gym.Env] | None = None,
         gate_env_kwargs: dict[str, Any] | None = None,
         gate_horizon: int | None = None,
+        gate_common_noise: bool = True,
         gate_every: int = 1,
         gate_deterministic: bool = True,
         gate_seed_refresh: str = "promote",
@@ -213,6 +219,7 @@ class CORE(RiskAwareOnPolicyAlgorithm):
         self.gate_env = gate_env
         self.gate_env_kwargs = dict(gate_env_kwargs or {})
         self.gate_horizon = gate_horizon
+        self.gate_common_noise = gate_common_noise
         self.gate_every = gate_every
         self.gate_deterministic = gate_deterministic
         self.gate_seed_refresh = gate_seed_refresh
@@ -345,7 +352,9 @@ class CORE(RiskAwareOnPolicyAlgorithm):
     def _matched_pairs(self, n_envs: int) -> MatchedPairs:
         if self._pairs is None or self._pairs.n_envs != n_envs:
             seed = 0 if self.seed is None else int(self.seed)
-            self._pairs = MatchedPairs(n_envs, self.n_steps, horizon=self.gate_horizon, seed=seed)
+            self._pairs = MatchedPairs(
+                n_envs, self.n_steps, horizon=self.gate_horizon, seed=seed, quota=self.gate_profile.n_seeds
+            )
         return self._pairs
 
     def _on_rollout_start(self, env: VecEnv) -> None:
@@ -374,11 +383,17 @@ class CORE(RiskAwareOnPolicyAlgorithm):
         """Reset all envs, each pair with one seed and one action-noise stream; returns the first observations."""
         seeds = pairs.matched_reset()
         obs = _reset_with_seeds(env, seeds)
-        self._noise_rngs = [np.random.default_rng(pairs.noise_seed(s)) for s in seeds]
+        self._noise_rngs = [self._noise_stream(pairs, s, role) for s, role in zip(seeds, pairs.roles, strict=True)]
         self._sde_noise = None
         self.matched_resets += 1
         pairs.record_first_observations(self._raw_obs(obs))
         return obs
+
+    def _noise_stream(self, pairs: MatchedPairs, seed: int, role: int) -> np.random.Generator:
+        """The action-noise generator of an episode reset with ``seed`` and acted by ``role``: one stream per pair
+        with common random numbers, one per side without."""
+        stream = 1 if not self.gate_common_noise and role == CANDIDATE else 0
+        return np.random.default_rng(pairs.noise_seed(seed, stream))
 
     def _policy_copy(self) -> RecurrentEnsemblePolicy:
         """A new policy of the same class and sizes holding the current weights (``deepcopy`` cannot copy gSDE's
@@ -412,38 +427,59 @@ class CORE(RiskAwareOnPolicyAlgorithm):
         if not self._paired or self._acting is None or self._incumbent is None:
             if self._acting is None or not self.gate or self.gate_mode != "separate" or self.gate_every == 1:
                 return super()._act(obs, rnn_states, episode_starts)
-            # Separate mode with gate_every > 1: the committed policy acts, not the working copy (the critic is the
-            # current one); its copy was synced at the start of the rollout
-            assert self._acting is not None
-            dist, pi_state = self._acting[0].actor_step(obs, rnn_states.pi, episode_starts)
-            latent, vf_state = self.policy.critic_step(obs, rnn_states.vf, episode_starts)
-            actions = dist.get_actions()
-            log_probs = dist.log_prob(actions)
-            actions = actions.reshape((-1, *(self.action_space.shape or ())))
-            return actions, self.policy.value_from_latent(latent), log_probs, RNNStates(pi_state, vf_state)
+            return self._act_committed(obs, rnn_states, episode_starts)
         assert self._pairs is not None and self._noise_rngs is not None
         incumbent, candidate = self._acting
-        dist_k, state_k = incumbent.actor_step(obs, rnn_states.pi, episode_starts)
-        dist_c, state_c = candidate.actor_step(obs, rnn_states.pi, episode_starts)
         latent, vf_state = self.policy.critic_step(obs, rnn_states.vf, episode_starts)
         values = self.policy.value_from_latent(latent)
+        # Every env draws its pair's noise at every step, used or not, so that both members stay in step
         if self.use_sde:
             # gSDE: one exploration matrix per env, redrawn every sde_sample_freq steps, the same within a pair
             if self._sde_noise is None or (self.sde_sample_freq > 0 and self._rollout_step % self.sde_sample_freq == 0):
                 self._sde_noise = self._draw_sde_noise(incumbent)
-            actions_k = gsde_with_noise(dist_k, incumbent.log_std, self._sde_noise)  # type: ignore[arg-type]
-            actions_c = gsde_with_noise(dist_c, candidate.log_std, self._sde_noise)  # type: ignore[arg-type]
         else:
             draw = "random" if self._discrete else "standard_normal"
             noise = np.stack([getattr(rng, draw)(self._noise_size) for rng in self._noise_rngs])
             noise_t = th.as_tensor(noise, dtype=th.float32, device=self.device)
-            actions_k, actions_c = sample_with_noise(dist_k, noise_t), sample_with_noise(dist_c, noise_t)
-        is_candidate = th.as_tensor(self._pairs.roles == CANDIDATE, device=self.device)
-        actions = th.where(is_candidate.view(-1, *([1] * (actions_k.dim() - 1))), actions_c, actions_k)
-        log_probs = th.where(is_candidate, dist_c.log_prob(actions), dist_k.log_prob(actions))
-        pi_state = tuple(th.where(is_candidate.view(1, -1, 1), c, k) for c, k in zip(state_c, state_k, strict=True))
+
+        roles = self._pairs.acting_roles()
+        actions: th.Tensor | None = None
+        log_probs: th.Tensor | None = None
+        pi_state: tuple[th.Tensor, ...] | None = None
+        for role, policy in ((INCUMBENT, incumbent), (CANDIDATE, candidate), (WORKING, self.policy)):
+            if not (roles == role).any():
+                continue
+            dist, state = policy.actor_step(obs, rnn_states.pi, episode_starts)
+            if role == WORKING:
+                side_actions = dist.get_actions()  # the working actor's own noise (gSDE: its own matrices)
+            elif self.use_sde:
+                side_actions = gsde_with_noise(dist, policy.log_std, self._sde_noise)  # type: ignore[arg-type]
+            else:
+                side_actions = sample_with_noise(dist, noise_t)
+            side_log_probs = dist.log_prob(side_actions)
+            if actions is None or log_probs is None or pi_state is None:
+                actions, log_probs, pi_state = side_actions, side_log_probs, state
+                continue
+            here = th.as_tensor(roles == role, device=self.device)
+            actions = th.where(here.view(-1, *([1] * (actions.dim() - 1))), side_actions, actions)
+            log_probs = th.where(here, side_log_probs, log_probs)
+            pi_state = tuple(th.where(here.view(1, -1, 1), new, old) for new, old in zip(state, pi_state, strict=True))
+        assert actions is not None and log_probs is not None and pi_state is not None
         actions = actions.reshape((-1, *(self.action_space.shape or ())))
         return actions, values, log_probs, RNNStates(pi_state, vf_state)
+
+    def _act_committed(
+        self, obs: th.Tensor | dict[str, th.Tensor], rnn_states: RNNStates, episode_starts: th.Tensor
+    ) -> tuple[th.Tensor, th.Tensor, th.Tensor, RNNStates]:
+        """Separate mode with gate_every > 1: the committed policy acts, not the working copy (the critic is the
+        current one); its copy was synced at the start of the rollout."""
+        assert self._acting is not None
+        dist, pi_state = self._acting[0].actor_step(obs, rnn_states.pi, episode_starts)
+        latent, vf_state = self.policy.critic_step(obs, rnn_states.vf, episode_starts)
+        actions = dist.get_actions()
+        log_probs = dist.log_prob(actions)
+        actions = actions.reshape((-1, *(self.action_space.shape or ())))
+        return actions, self.policy.value_from_latent(latent), log_probs, RNNStates(pi_state, vf_state)
 
     def _draw_sde_noise(self, policy: RecurrentEnsemblePolicy) -> th.Tensor:
         """Standard-normal gSDE exploration noise, (n_envs, latent_sde_dim, action_dim), from each env's stream."""
@@ -477,14 +513,20 @@ class CORE(RiskAwareOnPolicyAlgorithm):
         reseed = pairs.step(pos, raw_rewards, dones)
         if reseed is not None:
             new_obs = _reset_with_seeds(env, [reseed])
-            self._noise_rngs = [np.random.default_rng(pairs.noise_seed(reseed))]
+            self._noise_rngs = [self._noise_stream(pairs, reseed, int(pairs.roles[0]))]
             self._sde_noise = None
             pairs.record_first_observations(self._raw_obs(new_obs))
-        elif pairs.reset_pending and self._candidate is not None and pos + 1 < self.n_steps:
-            # The next window of pairs for the same candidate starts now rather than at the next rollout
+        elif pos + 1 < self.n_steps and (
+            (pairs.reset_pending and self._candidate is not None) or pairs.free_reset_pending
+        ):
+            # The next window of pairs for the same candidate starts now rather than at the next rollout; or, the
+            # quota met, every env restarts with a seed of its own (pair members would repeat each other's starts)
             self._bootstrap_cut_episodes(new_obs, rewards, ~np.asarray(dones, dtype=bool), new_states)
             dones[:] = True
-            new_obs = self._matched_reset(env, pairs)
+            if pairs.reset_pending:
+                new_obs = self._matched_reset(env, pairs)
+            else:
+                new_obs = _reset_with_seeds(env, pairs.free_reset())
         return new_obs
 
     def _raw_obs(self, obs: Any) -> Any:
@@ -913,7 +955,8 @@ class CORE(RiskAwareOnPolicyAlgorithm):
                 # Training ends on the committed policy, never on an unjudged working copy
                 self._working = self.actor_state()
                 self.load_actor_state(self._incumbent)
-            if log_interval is not None and self.logger.name_to_value:
+            logger = getattr(self, "_logger", None)  # unset when learn() failed before its setup
+            if log_interval is not None and logger is not None and logger.name_to_value:
                 # SB3 writes an iteration's train/ and gate/ records at the next iteration: flush the last one
                 self.logger.dump(step=self.num_timesteps)
 
