@@ -776,12 +776,15 @@ class RiskAwareOnPolicyAlgorithm(OnPolicyAlgorithm):
         """One pass of the current actor over the whole rollout.
 
         :param reference: pi_ref's distribution parameters per chunk batch (:meth:`_distribution_params`)
-        :return: the mean KL(pi_theta || pi_ref), and the predicted gain per step over the update's proximal
-            policy (Eq. 4's Delta^sur, per step): mean of (pi_theta(a|h) / pi_prox(a|h) - 1) * A with the raw
-            (unstandardised) risk-adjusted advantages, importance-weighted as in the update; times an episode's
-            length it is in return units
+        :return: the mean KL(pi_theta || pi_ref), and the predicted gain in return per step over the update's
+            proximal policy (Eq. 4's Delta^sur, per step): the mean of ``w (pi_theta(a|h) / pi_prox(a|h) - 1) A``
+            with the plain GAE advantages (the return component the gate scores, not the CVaR-weighted ones),
+            importance-weighted as in the update, in raw reward units (VecNormalize's reward scaling undone).
+            Times an episode's length it is in the units of the gate's ``base_score`` (up to the discount of
+            the advantages)
         """
         kls, gains = [], []
+        gae = self.rollout_buffer.advantages.reshape(-1)
         with th.no_grad():
             for batch, ref in zip(self.rollout_buffer.get_sequences(None, shuffle=False), reference, strict=True):
                 dist = self.policy.actor_distribution_sequences(
@@ -790,8 +793,17 @@ class RiskAwareOnPolicyAlgorithm(OnPolicyAlgorithm):
                 kls.append(self._kl_to(dist, ref))
                 ratio = th.exp(dist.log_prob(self._policy_actions(batch)) - batch.proximal_log_prob)
                 weight = th.exp(batch.proximal_log_prob - batch.old_log_prob).clamp(max=self.max_behaviour_weight)
-                gains.append(weight * (ratio - 1.0) * batch.advantages)
-        return float(th.cat(kls).mean().item()), float(th.cat(gains).mean().item())
+                advantages = th.as_tensor(gae[batch.flat_index.cpu().numpy()], device=self.device)
+                gains.append(weight * (ratio - 1.0) * advantages)
+        gain = float(th.cat(gains).mean().item()) * self._reward_scale()
+        return float(th.cat(kls).mean().item()), gain
+
+    def _reward_scale(self) -> float:
+        """Raw reward units per unit of the buffer's rewards: VecNormalize divides rewards by sqrt(var + eps)."""
+        vec_normalize = self.get_vec_normalize_env()
+        if vec_normalize is None or not vec_normalize.norm_reward:
+            return 1.0
+        return float(np.sqrt(vec_normalize.ret_rms.var + vec_normalize.epsilon))
 
     def _distribution_params(self, store_proximal: bool = False) -> list[th.Tensor]:
         """The current actor's distribution parameters on the whole rollout (for exact KL later).

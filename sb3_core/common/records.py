@@ -31,7 +31,8 @@ class GateRecord:
     incumbent_mean_return: float
     score_scale: float
     kl: float
-    # Delta^sur of Eq. 4 in score units: per-step surrogate gain x mean gate episode length / score_scale
+    # Delta^sur of Eq. 4 in base_score's units: the per-step gain in raw reward units (plain GAE advantages,
+    # VecNormalize's reward scaling undone) x the mean scored episode length / score_scale
     surrogate_gain: float
     kl_bound: float
     backtracks: int

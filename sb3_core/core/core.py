@@ -53,7 +53,7 @@ class CandidateStep:
     kl: float  # measured mean KL(pi_after || pi_before) on the whole batch, <= epsilon
     epsilon: float
     backtracks: int
-    surrogate_gain: float  # Eq. 4's Delta^sur per step, over the policy the step started from
+    surrogate_gain: float  # Eq. 4's Delta^sur per step in raw reward units, over the policy the step started from
     logs: dict[str, float]
 
     def record(self, logger: Any) -> None:
