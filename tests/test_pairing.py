@@ -88,15 +88,24 @@ def test_unscored_envs_act_with_the_working_actor_and_the_quota_stops_pairing() 
     pairs.step(1, np.ones(5), np.array([False, True, True, True, False]))
     assert pairs.quota_met and not pairs.reset_pending
     assert pairs.acting_roles().tolist() == [WORKING] * 5
-    # ... and the envs restart once, each with a seed of its own (pair members would repeat their starts)
-    assert pairs.free_reset_pending
-    seeds = pairs.free_reset()
-    assert len(set(seeds)) == 5 and not pairs.free_reset_pending
-    pairs.step(2, np.ones(5), np.zeros(5, dtype=bool))
+    # Envs 0 and 4 are inside episodes: no restart apart (it would cut them)
     assert not pairs.free_reset_pending
     # A new candidate: pairing starts again
     pairs.restart()
     assert pairs.reset_pending and not pairs.quota_met and not pairs.free_reset_pending
+
+
+def test_envs_restart_apart_once_when_the_quota_is_met_at_a_common_episode_end() -> None:
+    pairs = MatchedPairs(n_envs=4, n_steps=4, seed=0, quota=2)
+    pairs.matched_reset()
+    pairs.begin_rollout()
+    pairs.step(0, np.ones(4), np.zeros(4, dtype=bool))
+    pairs.step(1, np.ones(4), np.ones(4, dtype=bool))  # fixed-length episodes: all end together
+    assert pairs.free_reset_pending
+    seeds = pairs.free_reset()
+    assert len(set(seeds)) == 4 and not pairs.free_reset_pending
+    pairs.step(2, np.ones(4), np.ones(4, dtype=bool))
+    assert not pairs.free_reset_pending  # once per candidate
 
 
 def test_sequential_pairs_stop_at_the_quota() -> None:
@@ -280,7 +289,9 @@ def test_ties_never_roll_back_and_learning_moves_on() -> None:
     counts = collections.Counter((r.decision, r.reason) for r in recorder.records)
     tied = [r for r in recorder.records if r.base_score == 0 and r.standard_error == 0]
     assert tied and all(r.decision != "rollback" and r.reason == "no_evidence" for r in tied)
-    assert counts[("promote", "gate")] >= 1
+    # Ties promote on a predicted gain, and later candidates come to differ from their incumbents
+    assert counts[("promote", "no_evidence")] >= 1
+    assert any(r.reason == "gate" for r in recorder.records)
     assert model.pivot_scale >= model.pivot_min_scale
 
 

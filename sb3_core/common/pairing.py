@@ -119,8 +119,9 @@ class MatchedPairs:
 
     @property
     def free_reset_pending(self) -> bool:
-        """Whether the envs should restart now with seeds of their own: the quota is met, and the members of a
-        pair, reset with one seed, would otherwise draw the same initial states again at their next resets."""
+        """Whether the envs should restart now with seeds of their own: the quota was met at a step that ended
+        every env's episode, and the members of a pair, reset with one seed, would otherwise draw the same
+        initial states again at their next resets."""
         return self._free_reset_pending
 
     def _complete(self) -> list[int]:
@@ -204,7 +205,6 @@ class MatchedPairs:
     def free_reset(self) -> list[int]:
         """Reset seeds for all envs at once, every env its own (no pair is scored until the next candidate)."""
         self._free_reset_pending = False
-        self._freed = True
         return [self._draw() for _ in range(self.n_envs)]
 
     def _active(self) -> list[int]:
@@ -241,9 +241,12 @@ class MatchedPairs:
                 episode.done = True
         if not self.sequential:
             if self._episodes and all(e.done for e in self._episodes):
-                if self.quota_met:
-                    self._free_reset_pending = not self._freed
-                else:
+                if self.quota_met and not self._freed:
+                    # Restart apart only where that cuts no episode (every env just ended one, as fixed-length
+                    # episodes do); otherwise the envs run on, and twins' next starts may repeat each other
+                    self._free_reset_pending = bool(np.all(dones))
+                    self._freed = True
+                elif not self.quota_met:
                     # Every slot has its pair: a new matched reset follows (same candidate)
                     self._reset_pending = True
             return None
