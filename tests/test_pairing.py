@@ -170,6 +170,15 @@ def test_has_evidence() -> None:
 
 
 # ---------------------------------------------------------------------------------------------- CORE end to end
+def test_no_pairs_before_the_first_candidate() -> None:
+    # Nothing to judge yet: every env acts with the working actor, from the envs' own resets
+    model = CORE("MlpLstmPolicy", make_vec_env(LANE, n_envs=4, seed=0), **SMALL)
+    model.learn(32)
+    obs = model.rollout_buffer.observations
+    assert model.matched_resets == 0
+    assert not np.array_equal(obs[0, 0], obs[0, 1])
+
+
 def test_paired_gate_spends_no_env_step_of_its_own() -> None:
     recorder = Recorder()
     model = CORE("MlpLstmPolicy", make_vec_env(LANE, n_envs=4, seed=0), **SMALL, gate_kwargs=dict(n_seeds=2))
@@ -181,27 +190,26 @@ def test_paired_gate_spends_no_env_step_of_its_own() -> None:
 
 
 def test_pairs_meet_the_same_episodes_with_the_same_noise() -> None:
-    # Incumbent and candidate start equal: both sides of every pair act identically, step for step
+    # With a zero learning rate the candidate equals its incumbent: both sides of every pair act identically,
+    # step for step (the first rollout has no candidate, so the second is the first paired one)
     env = make_vec_env(LANE, n_envs=4, seed=0)
-    model = CORE("MlpLstmPolicy", env, **SMALL)
-    model.learn(32)  # one rollout from the initial policy on both sides
+    model = CORE("MlpLstmPolicy", env, **SMALL, learning_rate=lambda _: 0.0)
+    model.learn(256)
     buf = model.rollout_buffer
     obs, actions = buf.observations, buf.actions
-    # The pair's first episodes (the scored ones), up to the first end; after it, the working actor's own noise
+    # The pair's first episodes (the scored ones), up to their end
     ends = np.flatnonzero(buf.episode_starts[1:, 0] > 0.5)
     first = int(ends[0]) + 1 if ends.size else len(obs)
     np.testing.assert_array_equal(obs[:first, 0], obs[:first, 1])
     np.testing.assert_array_equal(actions[:first, 0], actions[:first, 1])
     assert not np.array_equal(obs[:, 0], obs[:, 2])
-    if ends.size:
-        assert not np.array_equal(actions[first:, 0], actions[first:, 1])
 
 
 def test_without_common_noise_pairs_share_only_their_reset() -> None:
     # gate_common_noise=False: the same first observation, then each side draws its own action noise
     env = make_vec_env(LANE, n_envs=4, seed=0)
-    model = CORE("MlpLstmPolicy", env, **SMALL, gate_common_noise=False)
-    model.learn(32)
+    model = CORE("MlpLstmPolicy", env, **SMALL, learning_rate=lambda _: 0.0, gate_common_noise=False)
+    model.learn(256)
     obs = model.rollout_buffer.observations
     actions = model.rollout_buffer.actions
     np.testing.assert_array_equal(obs[0, 0], obs[0, 1])
@@ -214,7 +222,7 @@ def test_once_the_quota_is_met_pair_members_part_ways() -> None:
     # so the twins (reset with one seed, whose next unseeded resets would repeat each other) no longer start alike
     env = make_vec_env("Pendulum-v1", n_envs=4, seed=0)
     model = CORE("MlpLstmPolicy", env, **{**SMALL, "n_steps": 400, "chunk_len": 16}, gate_kwargs=dict(n_seeds=2))
-    model.learn(400)
+    model.learn(3200)  # the second rollout is the first paired one
     obs = model.rollout_buffer.observations
     np.testing.assert_array_equal(obs[0, 0], obs[0, 1])
     assert not np.array_equal(obs[200, 0], obs[200, 1])

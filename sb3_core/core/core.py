@@ -372,7 +372,8 @@ class CORE(RiskAwareOnPolicyAlgorithm):
         self._sde_noise = None  # drawn anew at the start of a rollout, as SB3 resets gSDE's noise
         pairs = self._matched_pairs(env.num_envs)
         pairs.begin_rollout()
-        if pairs.reset_pending:
+        # Before the first candidate there is nothing to judge: every env acts with the working actor
+        if pairs.reset_pending and self._candidate is not None:
             self._last_obs = self._matched_reset(env, pairs)
             self._last_episode_starts = np.ones(env.num_envs, dtype=bool)
         elif self._noise_rngs is None or len(self._noise_rngs) != env.num_envs:
