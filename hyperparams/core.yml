@@ -65,8 +65,9 @@ sb3_core/CartPoleNoVel-v0: &cartpole
   gate_mode: 'paired'
   gate_profile: 'default'
   gate_kwargs: {n_seeds: 4, threshold_rule: anchored, z_yellow: 1.0, z_green: 0.0}
-  # Pairs scored on their first 128 steps: a window of pairs lasts 4 rollouts at most, not 16 (500-step episodes)
-  gate_horizon: 128
+  # Pairs score whole episodes (no gate_horizon): a window, and the matched reset that ends it, waits for every
+  # pair's episode to end, so training episodes are not cut at a scoring horizon (a 128-step horizon cut them
+  # at about 128 steps and learned less under the moderate shift: learner_factors.py, gate_quota_segment*)
   policy_kwargs: "dict(ortho_init=False, activation_fn=nn.ReLU, lstm_hidden_size=64, net_arch=dict(pi=[64], vf=[64]))"
 sb3_core/CartPoleNoVel-Shift-v0: *cartpole
 sb3_core/CartPoleNoVel-Shift-Mild-v0: *cartpole
