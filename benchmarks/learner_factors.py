@@ -59,6 +59,8 @@ FACTORS: dict[str, tuple[str, dict[str, Any]]] = {
     # envs reseeded apart once the quota is met), with the CVaR of the earlier runs, to compare with them
     "gate_quota_segment": ("core", {"cvar_trajectory": "segment"}),
     "gate_quota_segment_whole_episodes": ("core", {"cvar_trajectory": "segment", "gate_horizon": None}),
+    # The paired gate judging every second update: a rollout without pairs after each decision
+    "gate_every_2": ("core", {"gate_every": 2}),
     # Rollback only when the candidate is worse by more than 2 paired standard errors (1 in the lanes' profile):
     # with 4 pairs a decision, a candidate as good as its incumbent fell below -1 SE about one time in five
     "gate_rollback_2se_segment": (

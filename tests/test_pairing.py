@@ -228,6 +228,21 @@ def test_once_the_quota_is_met_pair_members_part_ways() -> None:
     assert not np.array_equal(obs[200, 0], obs[200, 1])
 
 
+def test_gate_every_spaces_the_candidates_and_their_pairs() -> None:
+    # gate_every=3: after a decision the working actor takes three updates alone (rollouts without pairs, no
+    # matched reset) before it becomes the next candidate; the candidate's predicted gain sums those updates
+    recorder = Recorder()
+    env = make_vec_env("Pendulum-v1", n_envs=4, seed=0)
+    kwargs = {**SMALL, "n_steps": 224, "chunk_len": 16}
+    model = CORE("MlpLstmPolicy", env, **kwargs, gate_kwargs=dict(n_seeds=2), gate_every=3)
+    model.learn(224 * 4 * 14, callback=recorder)
+    iterations = [r.iteration for r in recorder.records]
+    assert len(iterations) >= 2
+    # The update of a deciding iteration is the first of the three: decisions are gate_every iterations apart
+    assert all(b - a == 3 for a, b in zip(iterations[:-1], iterations[1:], strict=False))
+    assert model.matched_resets == len(iterations) + (model._candidate is not None)
+
+
 def test_rollback_leaves_the_incumbent_and_its_optimizer_bit_identical() -> None:
     recorder = Recorder()
     model = CORE(

@@ -103,8 +103,11 @@ class CORE(RiskAwareOnPolicyAlgorithm):
     :param gate_common_noise: paired mode: the two sides of a pair share their action noise (common random
         numbers: a smaller variance of the paired deltas, but the two episodes of a pair are near-duplicates as
         training data); False draws each side's noise independently (the reset seeds stay matched)
-    :param gate_every: separate mode: judge the candidate every K iterations; in between, updates accumulate
-        on a working copy while the committed policy collects the rollouts
+    :param gate_every: paired mode: the next candidate is the working actor K updates after the last decision;
+        in between the rollouts hold no pairs (the working actor acts in every env), so pairs take a smaller
+        share of the data and each candidate is K updates away from its incumbent. Separate mode: judge the
+        candidate every K iterations; in between, updates accumulate on a working copy while the committed policy
+        collects the rollouts
     :param gate_deterministic: separate mode: deterministic gate actions; otherwise common random numbers
     :param gate_seed_refresh: separate mode: ``"promote"`` (default) keeps the matched set while the incumbent
         stays, so the incumbent's side of the pairs is reused (its uncertainty re-measured under the current
@@ -298,6 +301,10 @@ class CORE(RiskAwareOnPolicyAlgorithm):
             # is what the updates move, ahead of both
             self._candidate: ActorState | None = None
             self._candidate_gain = float("nan")
+            # Paired mode with gate_every > 1: updates of the working actor alone before the next candidate, and
+            # the predicted gains of the updates since the last candidate (the next one's Delta^sur)
+            self._updates_to_candidate = 0
+            self._gain_since_candidate = 0.0
             self._pairs: MatchedPairs | None = None
             self._noise_rngs: list[np.random.Generator] | None = None
             # The working actor between two learn() calls (the model holds the incumbent in between)
@@ -570,10 +577,18 @@ class CORE(RiskAwareOnPolicyAlgorithm):
         if not self.gate:
             self._decide_without_gate("promote", "no_gate", critic.u_rollout, step)
         elif self._paired:
-            if judged or self._candidate is None:
+            self._gain_since_candidate += step.surrogate_gain
+            if judged:
+                self._candidate = None
+                self._updates_to_candidate = self.gate_every - 1
+                self._matched_pairs(self.n_envs).restart()  # no pair runs on while there is no candidate
+            if self._candidate is None and self._updates_to_candidate > 0:
+                self._updates_to_candidate -= 1
+            elif self._candidate is None:
                 # The working actor becomes the next candidate; its pairs start with the next rollout
                 self._candidate = self.actor_state()
-                self._candidate_gain = step.surrogate_gain
+                self._candidate_gain = self._gain_since_candidate
+                self._gain_since_candidate = 0.0
                 self._matched_pairs(self.n_envs).restart()
         elif self.gate_iteration % self.gate_every == 0:
             self._separate_gate_decision(critic, step)
