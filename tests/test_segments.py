@@ -58,3 +58,23 @@ def test_episode_returns_split_rollouts_equal_one_rollout() -> None:
 def test_episode_returns_prefix_shape_error() -> None:
     with pytest.raises(ValueError, match="one entry per env"):
         episode_returns(REWARDS, STARTS, LAST_VALUES, RUNNING, GAMMA, EpisodePrefix.empty(3))
+
+
+def test_core_carries_each_running_episode_into_the_next_rollout() -> None:
+    from stable_baselines3.common.env_util import make_vec_env
+
+    from sb3_core import CORE
+
+    # 8-step rollouts on CartPole (reward 1 per step, episodes of a random policy outlast 8 steps at these seeds)
+    gamma = 0.9
+    env = make_vec_env("CartPole-v1", n_envs=2, seed=0)
+    model = CORE(
+        "MlpLstmPolicy", env, n_steps=8, chunk_len=8, batch_size=16, n_epochs=1, gamma=gamma, gate=False, seed=0
+    )
+    assert model.cvar_trajectory == "episode"
+    model.learn(16)
+    assert not model.rollout_buffer.episode_starts[1:].any()  # both episodes ran through the rollout
+    prefix = model._episode_prefix
+    assert prefix is not None
+    np.testing.assert_allclose(prefix.returns, (1 - gamma**8) / (1 - gamma))
+    np.testing.assert_allclose(prefix.discounts, gamma**8)
