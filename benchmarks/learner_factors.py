@@ -83,6 +83,7 @@ def main() -> None:
     parser.add_argument("--workers", type=int, default=2)
     parser.add_argument("--budget", type=int, default=None, help="env steps per run (default: the zoo's)")
     parser.add_argument("--out", default="benchmarks/results/learner_parity")
+    parser.add_argument("--write", default=None, help="also write the summary table to this markdown file")
     args = parser.parse_args()
     os.makedirs(os.path.join(args.out, "runs"), exist_ok=True)
     eval_seeds = list(range(10_000, 10_000 + args.eval_seeds))
@@ -106,7 +107,11 @@ def main() -> None:
             records.append(record)
             print(f"{record['lane']} {record['method']} seed {record['seed']}: {record['mean_return']:.1f}", flush=True)
     names = ["recurrent_ppo", *(f"factor_{f}" for f in args.factors)]
-    print(summary(records, names))
+    table = summary(records, names)
+    print(table)
+    if args.write:
+        with open(args.write, "w") as fh:
+            fh.write(table.rstrip("\n") + "\n")
 
 
 if __name__ == "__main__":
