@@ -194,6 +194,18 @@ def test_policy_class_builds_what_its_name_builds(algo: type[RiskAwareOnPolicyAl
         assert policy.net_arch == [256, 256] and policy.rnn_hidden_size == 128
 
 
+@pytest.mark.parametrize("algo", ALGOS)
+@pytest.mark.parametrize("name", ["MlpGruPolicy", "MlpPolicy"])
+def test_a_policy_class_passed_directly_trains_saves_and_loads(
+    algo: type[RiskAwareOnPolicyAlgorithm], name: str, tmp_path: pathlib.Path
+) -> None:
+    policy_class = getattr(PACKAGES[algo], name)
+    model = algo(policy_class, "CartPole-v1", **tiny(algo))
+    model.learn(64)
+    loaded = assert_same_predictions(model, lambda: gym.make("CartPole-v1"), tmp_path)
+    assert type(loaded.policy) is policy_class
+
+
 def test_policy_names_are_distinct_classes() -> None:
     classes = [getattr(sb3_core.core, name) for name in POLICY_NAMES]
     assert len(set(classes)) == len(POLICY_NAMES)
