@@ -44,6 +44,8 @@ FACTORS: dict[str, tuple[str, dict[str, Any]]] = {
     "kl_0.1_chunk_32": ("core_no_gate", {"target_kl": 0.1, "chunk_len": 32}),
     "kl_10_chunk_32": ("core_no_gate", {"target_kl": 10.0, "chunk_len": 32}),
     "no_sde": ("core_no_gate", {"use_sde": False}),
+    # CORE's pendulum lane (no gSDE) without its robust part: is the CVaR / uncertainty objective the cost?
+    "lane_no_robust": ("core_lane_no_gate", {"robust": False}),
     # The paired gate's truncation of the behaviour-to-proximal importance weights (1 by default)
     "gate_behaviour_weight_2": ("core", {"max_behaviour_weight": 2.0}),
     "gate_behaviour_weight_inf": ("core", {"max_behaviour_weight": 1e9}),
