@@ -61,6 +61,11 @@ FACTORS: dict[str, tuple[str, dict[str, Any]]] = {
     # envs reseeded apart once the quota is met), with the CVaR of the earlier runs, to compare with them
     "gate_quota_segment": ("core", {"cvar_trajectory": "segment"}),
     "gate_quota_segment_whole_episodes": ("core", {"cvar_trajectory": "segment", "gate_horizon": None}),
+    # Rollback at -2 paired standard errors (the lanes' profile: -1), the CVaR default
+    "gate_rollback_2se": (
+        "core",
+        {"gate_kwargs": {"n_seeds": 4, "threshold_rule": "anchored", "z_yellow": 2.0, "z_green": 0.0}},
+    ),
     # The paired gate judging every second update: a rollout without pairs after each decision
     "gate_every_2": ("core", {"gate_every": 2}),
     # Rollback only when the candidate is worse by more than 2 paired standard errors (1 in the lanes' profile):
