@@ -29,6 +29,7 @@ FACTORS: dict[str, tuple[str, dict[str, Any]]] = {
     # What the CVaR tail ranks: whole episodes (the default) or the rollout's critic-bootstrapped segments
     "cvar_episode": ("core_no_gate", {"cvar_trajectory": "episode"}),
     "cvar_segment": ("core_no_gate", {"cvar_trajectory": "segment"}),
+    "lane_cvar_segment": ("core_lane_no_gate", {"cvar_trajectory": "segment"}),
     "no_cvar": ("core_no_gate", {"cvar_lambda": 0.0}),
     "cvar_lambda_0.25": ("core_no_gate", {"cvar_lambda": 0.25}),
     "no_uncertainty_penalty": ("core_no_gate", {"uncertainty_coef": 0.0}),
