@@ -153,7 +153,6 @@ class RiskAwareOnPolicyAlgorithm(OnPolicyAlgorithm):
 
     # One class per name, carrying its settings: passing the class builds what the name builds
     policy_aliases: ClassVar[dict[str, type[BasePolicy]]] = dict(POLICY_ALIASES)
-    # Extra policy kwargs per alias name, for strings only. Empty: kept for subclasses that refer to it
     rollout_buffer: ChunkedRolloutBuffer | ChunkedDictRolloutBuffer  # type: ignore[assignment]
     policy: RecurrentEnsemblePolicy
 

@@ -455,7 +455,8 @@ class CORE(RiskAwareOnPolicyAlgorithm):
         log_probs: th.Tensor | None = None
         pi_state: tuple[th.Tensor, ...] | None = None
         for role, policy in ((INCUMBENT, incumbent), (CANDIDATE, candidate), (WORKING, self.policy)):
-            if not (roles == role).any():
+            acts_here = roles == role
+            if not acts_here.any():
                 continue
             dist, state = policy.actor_step(obs, rnn_states.pi, episode_starts)
             if role == WORKING:
@@ -468,7 +469,7 @@ class CORE(RiskAwareOnPolicyAlgorithm):
             if actions is None or log_probs is None or pi_state is None:
                 actions, log_probs, pi_state = side_actions, side_log_probs, state
                 continue
-            here = th.as_tensor(roles == role, device=self.device)
+            here = th.as_tensor(acts_here, device=self.device)
             actions = th.where(here.view(-1, *([1] * (actions.dim() - 1))), side_actions, actions)
             log_probs = th.where(here, side_log_probs, log_probs)
             pi_state = tuple(th.where(here.view(1, -1, 1), new, old) for new, old in zip(state, pi_state, strict=True))
@@ -585,11 +586,11 @@ class CORE(RiskAwareOnPolicyAlgorithm):
             if self._candidate is None and self._updates_to_candidate > 0:
                 self._updates_to_candidate -= 1
             elif self._candidate is None:
-                # The working actor becomes the next candidate; its pairs start with the next rollout
+                # The working actor becomes the next candidate; its pairs start with the next rollout (the pairs
+                # were restarted at the last decision, and no pair runs while there is no candidate)
                 self._candidate = self.actor_state()
                 self._candidate_gain = self._gain_since_candidate
                 self._gain_since_candidate = 0.0
-                self._matched_pairs(self.n_envs).restart()
         elif self.gate_iteration % self.gate_every == 0:
             self._separate_gate_decision(critic, step)
 
