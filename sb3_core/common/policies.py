@@ -177,12 +177,9 @@ class RecurrentEnsemblePolicy(ActorCriticPolicy):
                 self.critic_projection = nn.Linear(self.features_dim, self.rnn_hidden_size)
         self.ensemble = EnsembleQ(self.latent_dim + self.action_input_dim, n_ensemble, self.ensemble_net_arch)
         # Disjoint parameter groups, each with its own optimiser
-        self.optimizer = self.optimizer_class(  # type: ignore[call-arg]
-            self.actor_parameters(), lr=lr_schedule(1), **self.optimizer_kwargs
-        )
-        self.critic_optimizer = self.optimizer_class(  # type: ignore[call-arg]
-            self.critic_parameters(), lr=lr_schedule(1), **self.optimizer_kwargs
-        )
+        kwargs = fused_adam_kwargs(self.optimizer_class, self.optimizer_kwargs)
+        self.optimizer = self.optimizer_class(self.actor_parameters(), lr=lr_schedule(1), **kwargs)  # type: ignore[call-arg]
+        self.critic_optimizer = self.optimizer_class(self.critic_parameters(), lr=lr_schedule(1), **kwargs)  # type: ignore[call-arg]
 
     # ------------------------------------------------------------------ construction
     def _make_encoder(self, rnn_type: str) -> RecurrentEncoder:
@@ -434,6 +431,21 @@ class RecurrentEnsemblePolicy(ActorCriticPolicy):
             actions = actions.squeeze(axis=0)
         out_state = None if self.actor_encoder is None else tuple(s.cpu().numpy() for s in new_state)
         return actions, out_state
+
+
+def fused_adam_kwargs(optimizer_class: type[th.optim.Optimizer], optimizer_kwargs: dict[str, Any]) -> dict[str, Any]:
+    """The optimiser's keyword arguments, with ``fused=True`` for Adam and AdamW unless the user chose an
+    implementation (``fused``, ``foreach``, ``capturable`` or ``differentiable``).
+
+    The fused kernel updates all parameters in one call: on one CPU thread an Adam step over the actor's dozen
+    tensors costs about a quarter of the default per-tensor loop. It computes the same update; the results agree
+    to rounding (``tests/test_speed_paths.py``).
+    """
+    kwargs = dict(optimizer_kwargs)
+    chosen = {"fused", "foreach", "capturable", "differentiable"} & kwargs.keys()
+    if optimizer_class in (th.optim.Adam, th.optim.AdamW) and not chosen:
+        kwargs["fused"] = True
+    return kwargs
 
 
 def gaussian_with_noise(mean: th.Tensor, std: th.Tensor, noise: th.Tensor) -> th.Tensor:
