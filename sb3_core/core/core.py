@@ -12,6 +12,7 @@ import numpy as np
 import torch as th
 from sb3_contrib.common.recurrent.type_aliases import RNNStates
 from stable_baselines3.common.callbacks import BaseCallback, CallbackList
+from stable_baselines3.common.distributions import Distribution
 from stable_baselines3.common.type_aliases import GymEnv, MaybeCallback, Schedule
 from stable_baselines3.common.utils import FloatSchedule
 from stable_baselines3.common.vec_env import VecEnv
@@ -316,6 +317,7 @@ class CORE(RiskAwareOnPolicyAlgorithm):
         self._acting: tuple[RecurrentEnsemblePolicy, RecurrentEnsemblePolicy] | None = None
         self._rollout_step = 0
         self._sde_noise: th.Tensor | None = None
+        self._candidate_is_working = False
         self._gate_pool: MatchedEnvPool | None = None
         self._callback_root: BaseCallback | None = None
         self._stop_requested = False
@@ -425,6 +427,10 @@ class CORE(RiskAwareOnPolicyAlgorithm):
                 for p, saved in zip(policy.actor_parameters(), state.params, strict=True):
                     p.copy_(saved)
             policy.set_training_mode(False)
+        # A candidate taken at the last update is the working actor itself until the next update
+        self._candidate_is_working = self._candidate is not None and all(
+            th.equal(p, saved) for p, saved in zip(self.policy.actor_parameters(), self._candidate.params, strict=True)
+        )
         return acting
 
     def _act(
@@ -440,25 +446,39 @@ class CORE(RiskAwareOnPolicyAlgorithm):
         incumbent, candidate = self._acting
         latent, vf_state = self.policy.critic_step(obs, rnn_states.vf, episode_starts)
         values = self.policy.value_from_latent(latent)
-        # Every env draws its pair's noise at every step, used or not, so that both members stay in step
-        if self.use_sde:
-            # gSDE: one exploration matrix per env, redrawn every sde_sample_freq steps, the same within a pair
-            if self._sde_noise is None or (self.sde_sample_freq > 0 and self._rollout_step % self.sde_sample_freq == 0):
-                self._sde_noise = self._draw_sde_noise(incumbent)
-        else:
-            draw = "random" if self._discrete else "standard_normal"
-            noise = np.stack([getattr(rng, draw)(self._noise_size) for rng in self._noise_rngs])
-            noise_t = th.as_tensor(noise, dtype=th.float32, device=self.device)
-
         roles = self._pairs.acting_roles()
+        # The pair noise is drawn while some env runs a scored episode: every env then draws its pair's noise, used
+        # or not, so that both members stay in step (a stream starts anew with each scored episode)
+        if (roles != WORKING).any():
+            if self.use_sde:
+                # gSDE: one exploration matrix per env, redrawn every sde_sample_freq steps, the same within a pair
+                if self._sde_noise is None or (
+                    self.sde_sample_freq > 0 and self._rollout_step % self.sde_sample_freq == 0
+                ):
+                    self._sde_noise = self._draw_sde_noise(incumbent)
+            else:
+                draw = "random" if self._discrete else "standard_normal"
+                noise = np.stack([getattr(rng, draw)(self._noise_size) for rng in self._noise_rngs])
+                noise_t = th.as_tensor(noise, dtype=th.float32, device=self.device)
+
+        # One forward pass per actor: a candidate that is the working actor itself (no update since it was taken)
+        # shares its pass, with the pair noise on its scored rows and the working actor's own noise elsewhere
+        sides = (
+            (INCUMBENT, incumbent),
+            (CANDIDATE, self.policy if self._candidate_is_working else candidate),
+            (WORKING, self.policy),
+        )
+        passes: dict[int, tuple[Distribution, tuple[th.Tensor, ...]]] = {}
         actions: th.Tensor | None = None
         log_probs: th.Tensor | None = None
         pi_state: tuple[th.Tensor, ...] | None = None
-        for role, policy in ((INCUMBENT, incumbent), (CANDIDATE, candidate), (WORKING, self.policy)):
+        for role, policy in sides:
             acts_here = roles == role
             if not acts_here.any():
                 continue
-            dist, state = policy.actor_step(obs, rnn_states.pi, episode_starts)
+            if id(policy) not in passes:
+                passes[id(policy)] = policy.actor_step(obs, rnn_states.pi, episode_starts)
+            dist, state = passes[id(policy)]
             if role == WORKING:
                 side_actions = dist.get_actions()  # the working actor's own noise (gSDE: its own matrices)
             elif self.use_sde:
