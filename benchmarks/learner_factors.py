@@ -47,6 +47,9 @@ FACTORS: dict[str, tuple[str, dict[str, Any]]] = {
     "no_sde": ("core_no_gate", {"use_sde": False}),
     # CORE's pendulum lane (no gSDE) without its robust part: is the CVaR / uncertainty objective the cost?
     "lane_no_robust": ("core_lane_no_gate", {"robust": False}),
+    # ... without its trust region (epsilon 10: the backtracking never binds), or with whole-rollout sequences
+    "lane_no_trust_region": ("core_lane_no_gate", {"target_kl": 10.0}),
+    "lane_chunk_rollout": ("core_lane_no_gate", {"chunk_len": "n_steps"}),
     # The paired gate's truncation of the behaviour-to-proximal importance weights (1 by default)
     "gate_behaviour_weight_2": ("core", {"max_behaviour_weight": 2.0}),
     "gate_behaviour_weight_inf": ("core", {"max_behaviour_weight": 1e9}),
@@ -67,6 +70,9 @@ FACTORS: dict[str, tuple[str, dict[str, Any]]] = {
         "core",
         {"gate_kwargs": {"n_seeds": 4, "threshold_rule": "anchored", "z_yellow": 2.0, "z_green": 0.0}},
     ),
+    # A rollback keeps the working actor learning (the committed policy stays theta_k): the restart discarded every
+    # update made while the candidate's pairs ran
+    "gate_rollback_keep": ("core", {"rollback_mode": "keep"}),
     # The paired gate judging every second update: a rollout without pairs after each decision
     "gate_every_2": ("core", {"gate_every": 2}),
     # Rollback only when the candidate is worse by more than 2 paired standard errors (1 in the lanes' profile):

@@ -268,6 +268,49 @@ def test_rollback_leaves_the_incumbent_and_its_optimizer_bit_identical() -> None
         assert th.equal(p, committed)
 
 
+@pytest.mark.parametrize("rollback_mode", ["restart", "keep"])
+def test_rollback_restarts_or_keeps_the_working_actor(rollback_mode) -> None:
+    model = CORE(
+        "MlpLstmPolicy",
+        make_vec_env("Pendulum-v1", n_envs=4, seed=0),
+        **{**SMALL, "n_steps": 64},
+        gate_kwargs=dict(n_seeds=2, threshold_rule="anchored", anchor=1e9),  # every decision rolls back
+        rollback_mode=rollback_mode,
+    )
+    seen = []
+    original = CORE._judge_pairs
+
+    def spy(self, critic):
+        working = [p.detach().clone() for p in self.policy.actor_parameters()]
+        incumbent = [p.clone() for p in self._incumbent.params]
+        decided = original(self, critic)
+        if decided:
+            seen.append((working, incumbent, [p.detach().clone() for p in self.policy.actor_parameters()]))
+        return decided
+
+    CORE._judge_pairs = spy  # type: ignore[method-assign]
+    try:
+        model.learn(256 * 8)
+    finally:
+        CORE._judge_pairs = original  # type: ignore[method-assign]
+    assert seen and model.gate_counts["rollback"] == len(seen) and model.gate_counts["promote"] == 0
+    for working, incumbent, after in seen:
+        expected = incumbent if rollback_mode == "restart" else working
+        assert all(th.equal(a, e) for a, e in zip(after, expected, strict=True))
+        # The working actor had moved on from theta_k (so the two modes differ)
+        assert not all(th.equal(w, i) for w, i in zip(working, incumbent, strict=True))
+    # theta_k itself is never touched
+    for p, committed in zip(model._incumbent.params, seen[0][1], strict=True):
+        assert th.equal(p, committed)
+
+
+def test_rollback_mode_is_checked() -> None:
+    with pytest.raises(ValueError, match="rollback_mode must be one of"):
+        CORE("MlpLstmPolicy", LANE, rollback_mode="undo")
+    with pytest.raises(ValueError, match="needs gate_mode='paired'"):
+        CORE("MlpLstmPolicy", LANE, gate_mode="separate", rollback_mode="keep")
+
+
 def test_promote_commits_exactly_the_judged_candidate() -> None:
     recorder = Recorder()
     model = CORE(

@@ -40,6 +40,7 @@ from sb3_core.common.records import GateRecord
 SelfCORE = TypeVar("SelfCORE", bound="CORE")
 
 MONITOR_MODES = ("keep", "blend")
+ROLLBACK_MODES = ("restart", "keep")
 SEED_REFRESH = ("always", "promote")
 #: Where the gate's pairs come from: the training rollouts, or episodes run only for the gate
 GATE_MODES = ("paired", "separate")
@@ -122,6 +123,10 @@ class CORE(RiskAwareOnPolicyAlgorithm):
     :param monitor_mode: ``"keep"`` keeps theta_k on monitor (Algorithm 1); ``"blend"`` moves
         ``blend_coef`` of the way to theta* (the paper's implementation paragraph)
     :param blend_coef: interpolation weight of the blend monitor mode, in (0, 1)
+    :param rollback_mode: paired mode: what a rollback does to the working actor. ``"restart"`` (default) reloads
+        theta_k into it, discarding every update since the candidate, including those made while its pairs ran;
+        ``"keep"`` lets it learn on: the committed policy stays theta_k either way (Algorithm 1's invariant), and
+        the next candidate, the working actor, is judged against theta_k again
     :param pivot_factor: on rollback, learning rate and epsilon are multiplied by this factor, in (0, 1]
     :param pivot_min_scale: lower bound of the pivot scale, in (0, 1]; a deep pivot (0.5 per rollback down to
         1/8) fed a spiral on the pendulum lane: smaller steps, smaller gains, more rollbacks
@@ -174,6 +179,7 @@ class CORE(RiskAwareOnPolicyAlgorithm):
         score_scale: float | str = 1.0,
         monitor_mode: str = "keep",
         blend_coef: float = 0.5,
+        rollback_mode: str = "restart",
         pivot_factor: float = 0.8,
         pivot_min_scale: float = 0.5,
         pivot_relax: float = 1.25,
@@ -206,6 +212,14 @@ class CORE(RiskAwareOnPolicyAlgorithm):
             f"gate_seed_refresh must be one of {SEED_REFRESH}, got {gate_seed_refresh!r}",
         )
         _require(monitor_mode in MONITOR_MODES, f"monitor_mode must be one of {MONITOR_MODES}, got {monitor_mode!r}")
+        _require(
+            rollback_mode in ROLLBACK_MODES, f"rollback_mode must be one of {ROLLBACK_MODES}, got {rollback_mode!r}"
+        )
+        _require(
+            rollback_mode == "restart" or gate_mode == "paired",
+            f"rollback_mode={rollback_mode!r} needs gate_mode='paired' (the separate gate judges the working actor "
+            "itself)",
+        )
         _require(0.0 < blend_coef < 1.0, f"blend_coef must be in (0, 1), got {blend_coef}")
         _require(0.0 < pivot_factor <= 1.0, f"pivot_factor must be in (0, 1], got {pivot_factor}")
         _require(0.0 < pivot_min_scale <= 1.0, f"pivot_min_scale must be in (0, 1], got {pivot_min_scale}")
@@ -231,6 +245,7 @@ class CORE(RiskAwareOnPolicyAlgorithm):
         self.score_scale = score_scale
         self.monitor_mode = monitor_mode
         self.blend_coef = blend_coef
+        self.rollback_mode = rollback_mode
         self.pivot_factor = pivot_factor
         self.pivot_min_scale = pivot_min_scale
         self.pivot_relax = pivot_relax
@@ -684,8 +699,9 @@ class CORE(RiskAwareOnPolicyAlgorithm):
             self._incumbent = self._candidate
             self.pivot_scale = min(1.0, self.pivot_scale * self.pivot_relax)
         elif decision == "rollback":
-            # The working actor (and its optimiser) restart from theta_k
-            self.load_actor_state(self._incumbent)
+            if self.rollback_mode == "restart":
+                # The working actor (and its optimiser) restart from theta_k
+                self.load_actor_state(self._incumbent)
             self._pivot_after_rollback()
         elif self.monitor_mode == "blend":
             self._incumbent = self._blend(self._incumbent, self._candidate)
