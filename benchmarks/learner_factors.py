@@ -73,6 +73,25 @@ FACTORS: dict[str, tuple[str, dict[str, Any]]] = {
     # A rollback keeps the working actor learning (the committed policy stays theta_k): the restart discarded every
     # update made while the candidate's pairs ran
     "gate_rollback_keep": ("core", {"rollback_mode": "keep"}),
+    # ... and a promotion only 1 paired SE above zero (the lanes' profile: 0 SE): the working actor no longer
+    # restarts, so the committed policy should follow it only on evidence
+    "gate_keep_promote_1se": (
+        "core",
+        {
+            "rollback_mode": "keep",
+            "gate_kwargs": {"n_seeds": 4, "threshold_rule": "anchored", "z_yellow": 1.0, "z_green": 1.0},
+        },
+    ),
+    # ... and a decision without evidence (every pair tied) keeps theta_k instead of promoting on the surrogate
+    "gate_keep_promote_1se_ties_monitor": (
+        "core",
+        {
+            "rollback_mode": "keep",
+            "no_evidence": "monitor",
+            "gate_kwargs": {"n_seeds": 4, "threshold_rule": "anchored", "z_yellow": 1.0, "z_green": 1.0},
+        },
+    ),
+    "gate_keep_ties_monitor": ("core", {"rollback_mode": "keep", "no_evidence": "monitor"}),
     # The paired gate judging every second update: a rollout without pairs after each decision
     "gate_every_2": ("core", {"gate_every": 2}),
     # Rollback only when the candidate is worse by more than 2 paired standard errors (1 in the lanes' profile):

@@ -361,6 +361,35 @@ def test_ties_never_roll_back_and_learning_moves_on() -> None:
     assert model.pivot_scale >= model.pivot_min_scale
 
 
+def test_ties_monitor_without_stalling_when_no_evidence_is_monitor() -> None:
+    # The same reproduction with ties kept as monitors: the working actor keeps learning whatever the decision
+    # (rollback_mode="keep"), so later candidates differ from theta_k and are judged on evidence
+    recorder = Recorder()
+    model = CORE(
+        "MlpLstmPolicy",
+        make_vec_env(LANE, n_envs=2, seed=11),
+        n_steps=128,
+        batch_size=128,
+        n_epochs=3,
+        seed=11,
+        rollback_mode="keep",
+        no_evidence="monitor",
+    )
+    model.learn(12_000, callback=recorder)
+    tied = [r for r in recorder.records if r.reason == "no_evidence"]
+    assert tied and all(r.decision == "monitor" for r in tied)
+    judged = [r for r in recorder.records if r.reason == "gate"]
+    assert judged and any(r.decision == "promote" for r in judged)
+    assert model.pivot_scale >= model.pivot_min_scale
+
+
+def test_no_evidence_is_checked() -> None:
+    with pytest.raises(ValueError, match="no_evidence must be one of"):
+        CORE("MlpLstmPolicy", LANE, no_evidence="rollback")
+    with pytest.raises(ValueError, match="needs gate_mode='paired'"):
+        CORE("MlpLstmPolicy", LANE, gate_mode="separate", no_evidence="monitor")
+
+
 class ToDict(gym.ObservationWrapper):
     def __init__(self, env: gym.Env) -> None:
         super().__init__(env)

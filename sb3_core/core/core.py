@@ -41,6 +41,7 @@ SelfCORE = TypeVar("SelfCORE", bound="CORE")
 
 MONITOR_MODES = ("keep", "blend")
 ROLLBACK_MODES = ("restart", "keep")
+NO_EVIDENCE_MODES = ("surrogate", "monitor")
 SEED_REFRESH = ("always", "promote")
 #: Where the gate's pairs come from: the training rollouts, or episodes run only for the gate
 GATE_MODES = ("paired", "separate")
@@ -127,6 +128,10 @@ class CORE(RiskAwareOnPolicyAlgorithm):
         theta_k into it, discarding every update since the candidate, including those made while its pairs ran;
         ``"keep"`` lets it learn on: the committed policy stays theta_k either way (Algorithm 1's invariant), and
         the next candidate, the working actor, is judged against theta_k again
+    :param no_evidence: a decision whose pairs carry no evidence (every paired delta zero) never rolls back.
+        ``"surrogate"`` (default) promotes when the candidate's surrogate predicts a gain, else monitors;
+        ``"monitor"`` always keeps theta_k (paired mode: the working actor learns on, so the next candidate differs
+        more from theta_k, and learning does not stall)
     :param pivot_factor: on rollback, learning rate and epsilon are multiplied by this factor, in (0, 1]
     :param pivot_min_scale: lower bound of the pivot scale, in (0, 1]; a deep pivot (0.5 per rollback down to
         1/8) fed a spiral on the pendulum lane: smaller steps, smaller gains, more rollbacks
@@ -180,6 +185,7 @@ class CORE(RiskAwareOnPolicyAlgorithm):
         monitor_mode: str = "keep",
         blend_coef: float = 0.5,
         rollback_mode: str = "restart",
+        no_evidence: str = "surrogate",
         pivot_factor: float = 0.8,
         pivot_min_scale: float = 0.5,
         pivot_relax: float = 1.25,
@@ -220,6 +226,14 @@ class CORE(RiskAwareOnPolicyAlgorithm):
             f"rollback_mode={rollback_mode!r} needs gate_mode='paired' (the separate gate judges the working actor "
             "itself)",
         )
+        _require(
+            no_evidence in NO_EVIDENCE_MODES, f"no_evidence must be one of {NO_EVIDENCE_MODES}, got {no_evidence!r}"
+        )
+        _require(
+            no_evidence == "surrogate" or gate_mode == "paired",
+            f"no_evidence={no_evidence!r} needs gate_mode='paired' (a separate-gate monitor discards the candidate: "
+            "ties would stall learning)",
+        )
         _require(0.0 < blend_coef < 1.0, f"blend_coef must be in (0, 1), got {blend_coef}")
         _require(0.0 < pivot_factor <= 1.0, f"pivot_factor must be in (0, 1], got {pivot_factor}")
         _require(0.0 < pivot_min_scale <= 1.0, f"pivot_min_scale must be in (0, 1], got {pivot_min_scale}")
@@ -246,6 +260,7 @@ class CORE(RiskAwareOnPolicyAlgorithm):
         self.monitor_mode = monitor_mode
         self.blend_coef = blend_coef
         self.rollback_mode = rollback_mode
+        self.no_evidence = no_evidence
         self.pivot_factor = pivot_factor
         self.pivot_min_scale = pivot_min_scale
         self.pivot_relax = pivot_relax
@@ -736,6 +751,8 @@ class CORE(RiskAwareOnPolicyAlgorithm):
         :return: the decision and its reason (``"gate"`` or ``"no_evidence"``)
         """
         if not gate_math.has_evidence(deltas):
+            if self.no_evidence == "monitor":
+                return gate_math.GateDecision.MONITOR.value, "no_evidence"
             return gate_math.no_evidence_decision(surrogate_gain).value, "no_evidence"
         self.gate_window.push(scores.observed_score)
         return scores.decision.value, "gate"
