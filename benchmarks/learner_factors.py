@@ -92,6 +92,9 @@ FACTORS: dict[str, tuple[str, dict[str, Any]]] = {
         },
     ),
     "gate_keep_ties_monitor": ("core", {"rollback_mode": "keep", "no_evidence": "monitor"}),
+    # The pairs and their data without the decisions: every candidate promoted (anchor far below any score), so
+    # what is left of the gate's cost is the pairs' effect on the learner's data
+    "gate_always_promote": ("core", {"gate_kwargs": {"n_seeds": 4, "threshold_rule": "anchored", "anchor": -1e9}}),
     # The paired gate judging every second update: a rollout without pairs after each decision
     "gate_every_2": ("core", {"gate_every": 2}),
     # Rollback only when the candidate is worse by more than 2 paired standard errors (1 in the lanes' profile):

@@ -307,8 +307,6 @@ def test_rollback_restarts_or_keeps_the_working_actor(rollback_mode) -> None:
 def test_rollback_mode_is_checked() -> None:
     with pytest.raises(ValueError, match="rollback_mode must be one of"):
         CORE("MlpLstmPolicy", LANE, rollback_mode="undo")
-    with pytest.raises(ValueError, match="needs gate_mode='paired'"):
-        CORE("MlpLstmPolicy", LANE, gate_mode="separate", rollback_mode="keep")
 
 
 def test_promote_commits_exactly_the_judged_candidate() -> None:

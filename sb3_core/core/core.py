@@ -124,10 +124,12 @@ class CORE(RiskAwareOnPolicyAlgorithm):
     :param monitor_mode: ``"keep"`` keeps theta_k on monitor (Algorithm 1); ``"blend"`` moves
         ``blend_coef`` of the way to theta* (the paper's implementation paragraph)
     :param blend_coef: interpolation weight of the blend monitor mode, in (0, 1)
-    :param rollback_mode: paired mode: what a rollback does to the working actor. ``"restart"`` (default) reloads
-        theta_k into it, discarding every update since the candidate, including those made while its pairs ran;
-        ``"keep"`` lets it learn on: the committed policy stays theta_k either way (Algorithm 1's invariant), and
-        the next candidate, the working actor, is judged against theta_k again
+    :param rollback_mode: paired mode: what a rollback does to the working actor. The committed policy stays
+        theta_k either way (Algorithm 1's invariant). ``"keep"`` (default) lets the working actor learn on, and the
+        next candidate, the working actor, is judged against theta_k again; ``"restart"`` reloads theta_k into it,
+        discarding every update since the candidate, including those made while its pairs ran (on CartPoleNoVel
+        that cost one seed in five its learning; see docs/results.md). Separate mode judges the working actor
+        itself: there a rollback always reloads theta_k
     :param no_evidence: a decision whose pairs carry no evidence (every paired delta zero) never rolls back.
         ``"surrogate"`` (default) promotes when the candidate's surrogate predicts a gain, else monitors;
         ``"monitor"`` always keeps theta_k (paired mode: the working actor learns on, so the next candidate differs
@@ -184,7 +186,7 @@ class CORE(RiskAwareOnPolicyAlgorithm):
         score_scale: float | str = 1.0,
         monitor_mode: str = "keep",
         blend_coef: float = 0.5,
-        rollback_mode: str = "restart",
+        rollback_mode: str = "keep",
         no_evidence: str = "surrogate",
         pivot_factor: float = 0.8,
         pivot_min_scale: float = 0.5,
@@ -220,11 +222,6 @@ class CORE(RiskAwareOnPolicyAlgorithm):
         _require(monitor_mode in MONITOR_MODES, f"monitor_mode must be one of {MONITOR_MODES}, got {monitor_mode!r}")
         _require(
             rollback_mode in ROLLBACK_MODES, f"rollback_mode must be one of {ROLLBACK_MODES}, got {rollback_mode!r}"
-        )
-        _require(
-            rollback_mode == "restart" or gate_mode == "paired",
-            f"rollback_mode={rollback_mode!r} needs gate_mode='paired' (the separate gate judges the working actor "
-            "itself)",
         )
         _require(
             no_evidence in NO_EVIDENCE_MODES, f"no_evidence must be one of {NO_EVIDENCE_MODES}, got {no_evidence!r}"
