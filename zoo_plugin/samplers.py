@@ -133,6 +133,8 @@ def _sample_gate(trial: optuna.Trial) -> dict[str, Any]:
         "gate_kwargs.n_seeds": trial.suggest_categorical("gate_kwargs.n_seeds", [2, 4, 8]),
         "gate_seed_refresh": trial.suggest_categorical("gate_seed_refresh", ["always", "promote"]),
         "monitor_mode": trial.suggest_categorical("monitor_mode", ["keep", "blend"]),
+        # Paired mode: whether a rollback restarts the working actor from theta_k
+        "rollback_mode": trial.suggest_categorical("rollback_mode", ["keep", "restart"]),
     }
     rule = trial.suggest_categorical("gate_kwargs.threshold_rule", ["anchored", "adaptive"])
     params["gate_kwargs.threshold_rule"] = rule
