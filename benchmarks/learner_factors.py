@@ -92,6 +92,9 @@ FACTORS: dict[str, tuple[str, dict[str, Any]]] = {
         },
     ),
     "gate_keep_ties_monitor": ("core", {"rollback_mode": "keep", "no_evidence": "monitor"}),
+    # The default gate (a rollback keeps the working actor) with each side of a pair drawing its own noise: the
+    # pair's two episodes share only their start, so they are less alike as training data
+    "gate_keep_independent_noise": ("core", {"gate_common_noise": False}),
     # The pairs and their data without the decisions: every candidate promoted (anchor far below any score), so
     # what is left of the gate's cost is the pairs' effect on the learner's data
     "gate_always_promote": ("core", {"gate_kwargs": {"n_seeds": 4, "threshold_rule": "anchored", "anchor": -1e9}}),
