@@ -362,7 +362,14 @@ class CORE(RiskAwareOnPolicyAlgorithm):
             self._incumbent_cache = None
 
     def _excluded_save_params(self) -> list[str]:
-        return [*super()._excluded_save_params(), "_acting", "_gate_pool", "_callback_root", "_sde_noise"]
+        return [
+            *super()._excluded_save_params(),
+            "_acting",
+            "_gate_pool",
+            "_callback_root",
+            "_sde_noise",
+            "_candidate_is_working",
+        ]
 
     def _restore_committed_policy(self) -> None:
         # An error in the middle of learn() leaves a working copy or a candidate loaded: theta_k is what stays
