@@ -337,9 +337,8 @@ def test_promote_commits_exactly_the_judged_candidate() -> None:
         assert th.equal(cand, committed)
 
 
-def test_ties_never_roll_back_and_learning_moves_on() -> None:
-    # The stall of the first design: 2 envs, discrete actions, small steps. Ties are "no evidence": never a
-    # rollback, never a pivot; the working actor keeps learning, so later candidates differ and get promoted
+def _stall_reproduction(**kwargs) -> tuple[CORE, Recorder]:
+    """The stall of the first design (issue's reproduction): 2 envs, discrete actions, small steps, 12k steps."""
     recorder = Recorder()
     model = CORE(
         "MlpLstmPolicy",
@@ -348,8 +347,16 @@ def test_ties_never_roll_back_and_learning_moves_on() -> None:
         batch_size=128,
         n_epochs=3,
         seed=11,
+        **kwargs,
     )
     model.learn(12_000, callback=recorder)
+    return model, recorder
+
+
+def test_ties_never_roll_back_and_learning_moves_on() -> None:
+    # The stall of the first design: 2 envs, discrete actions, small steps. Ties are "no evidence": never a
+    # rollback, never a pivot; the working actor keeps learning, so later candidates differ and get promoted
+    model, recorder = _stall_reproduction()
     counts = collections.Counter((r.decision, r.reason) for r in recorder.records)
     tied = [r for r in recorder.records if r.base_score == 0 and r.standard_error == 0]
     assert tied and all(r.decision != "rollback" and r.reason == "no_evidence" for r in tied)
@@ -362,18 +369,7 @@ def test_ties_never_roll_back_and_learning_moves_on() -> None:
 def test_ties_monitor_without_stalling_when_no_evidence_is_monitor() -> None:
     # The same reproduction with ties kept as monitors: the working actor keeps learning whatever the decision
     # (rollback_mode="keep"), so later candidates differ from theta_k and are judged on evidence
-    recorder = Recorder()
-    model = CORE(
-        "MlpLstmPolicy",
-        make_vec_env(LANE, n_envs=2, seed=11),
-        n_steps=128,
-        batch_size=128,
-        n_epochs=3,
-        seed=11,
-        rollback_mode="keep",
-        no_evidence="monitor",
-    )
-    model.learn(12_000, callback=recorder)
+    model, recorder = _stall_reproduction(rollback_mode="keep", no_evidence="monitor")
     tied = [r for r in recorder.records if r.reason == "no_evidence"]
     assert tied and all(r.decision == "monitor" for r in tied)
     judged = [r for r in recorder.records if r.reason == "gate"]
