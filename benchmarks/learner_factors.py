@@ -31,6 +31,10 @@ FACTORS: dict[str, tuple[str, dict[str, Any]]] = {
     "cvar_segment": ("core_no_gate", {"cvar_trajectory": "segment"}),
     "lane_cvar_segment": ("core_lane_no_gate", {"cvar_trajectory": "segment"}),
     "no_cvar": ("core_no_gate", {"cvar_lambda": 0.0}),
+    # The CVaR tail ranking undiscounted episode returns: with gamma 0.9 the discounted return from an episode's
+    # first step mostly measures its initial state
+    "cvar_undiscounted": ("core_no_gate", {"cvar_gamma": 1.0}),
+    "lane_cvar_undiscounted": ("core_lane_no_gate", {"cvar_gamma": 1.0}),
     "cvar_lambda_0.25": ("core_no_gate", {"cvar_lambda": 0.25}),
     "no_uncertainty_penalty": ("core_no_gate", {"uncertainty_coef": 0.0}),
     "no_trust_region": ("core_no_gate", {"target_kl": 10.0}),

@@ -78,3 +78,37 @@ def test_core_carries_each_running_episode_into_the_next_rollout() -> None:
     assert prefix is not None
     np.testing.assert_allclose(prefix.returns, (1 - gamma**8) / (1 - gamma))
     np.testing.assert_allclose(prefix.discounts, gamma**8)
+
+
+@pytest.mark.parametrize(("cvar_gamma", "expected"), [(None, (1 - 0.9**8) / (1 - 0.9)), (1.0, 8.0)])
+def test_cvar_gamma_sets_the_discount_of_the_ranked_returns(cvar_gamma: float | None, expected: float) -> None:
+    from stable_baselines3.common.env_util import make_vec_env
+
+    from sb3_core import CORE
+
+    # The same 8-step CartPole rollouts as above: cvar_gamma=1 ranks the undiscounted reward sum (8 steps of 1)
+    env = make_vec_env("CartPole-v1", n_envs=2, seed=0)
+    model = CORE(
+        "MlpLstmPolicy",
+        env,
+        n_steps=8,
+        chunk_len=8,
+        batch_size=16,
+        n_epochs=1,
+        gamma=0.9,
+        cvar_gamma=cvar_gamma,
+        gate=False,
+        seed=0,
+    )
+    model.learn(16)
+    prefix = model._episode_prefix
+    assert prefix is not None
+    np.testing.assert_allclose(prefix.returns, expected)
+
+
+@pytest.mark.parametrize("bad", [0, -0.5, 1.5, "1", True])
+def test_cvar_gamma_is_checked(bad: object) -> None:
+    from sb3_core import CORE
+
+    with pytest.raises(ValueError, match="cvar_gamma must be None or a number in"):
+        CORE("MlpLstmPolicy", "CartPole-v1", cvar_gamma=bad)

@@ -98,6 +98,10 @@ def _require(condition: bool, message: str) -> None:
         raise ValueError(message)
 
 
+def _is_number(value: Any) -> bool:
+    return isinstance(value, (int, float, np.integer, np.floating)) and not isinstance(value, (bool, np.bool_))
+
+
 def _require_int(name: str, value: Any, minimum: int) -> None:
     """An integer count (numpy integers included, bools not) of at least ``minimum``."""
     is_int = isinstance(value, (int, np.integer)) and not isinstance(value, (bool, np.bool_))
@@ -133,6 +137,9 @@ class RiskAwareOnPolicyAlgorithm(OnPolicyAlgorithm):
     :param cvar_trajectory: what the CVaR tail ranks: ``"episode"`` (each step's whole episode, its discounted
         return counted from the episode's first step across rollouts, Eq. 1's R) or ``"segment"`` (the rollout's
         piece of it, critic-bootstrapped at the rollout's end); see :mod:`sb3_core.common.segments`
+    :param cvar_gamma: the discount of the returns the CVaR tail ranks (None: ``gamma``). ``1.0`` ranks the
+        undiscounted episode return, the return a user scores; with a short horizon (gamma 0.9) the discounted
+        return from an episode's first step is mostly its first few steps' reward, its initial state's luck
     :param uncertainty_coef: beta >= 0, the weight of the ensemble uncertainty penalty (Eq. 3)
     :param robust: False switches off both CVaR and the uncertainty penalty (the no-robust ablation)
     :param ensemble_coef: weight of the ensemble regression loss in the critic loss
@@ -176,6 +183,7 @@ class RiskAwareOnPolicyAlgorithm(OnPolicyAlgorithm):
         cvar_lambda: float = 0.95,
         cvar_estimator: str = "tail_advantage",
         cvar_trajectory: str = "episode",
+        cvar_gamma: float | None = None,
         uncertainty_coef: float = 0.05,
         robust: bool = True,
         ensemble_coef: float = 1.0,
@@ -215,6 +223,10 @@ class RiskAwareOnPolicyAlgorithm(OnPolicyAlgorithm):
         _require(
             cvar_trajectory in CVAR_TRAJECTORIES,
             f"cvar_trajectory must be one of {CVAR_TRAJECTORIES}, got {cvar_trajectory!r}",
+        )
+        _require(
+            cvar_gamma is None or (_is_number(cvar_gamma) and 0.0 < cvar_gamma <= 1.0),
+            f"cvar_gamma must be None or a number in (0, 1], got {cvar_gamma!r}",
         )
         risk.validate_nonneg("uncertainty_coef", uncertainty_coef)
         risk.validate_nonneg("ent_coef", ent_coef)
@@ -272,6 +284,7 @@ class RiskAwareOnPolicyAlgorithm(OnPolicyAlgorithm):
         self.cvar_lambda = cvar_lambda
         self.cvar_estimator = cvar_estimator
         self.cvar_trajectory = cvar_trajectory
+        self.cvar_gamma = cvar_gamma
         # The running episodes' returns so far (cvar_trajectory="episode"), carried from rollout to rollout
         self._episode_prefix: EpisodePrefix | None = None
         self.uncertainty_coef = uncertainty_coef
@@ -527,6 +540,7 @@ class RiskAwareOnPolicyAlgorithm(OnPolicyAlgorithm):
         assert self._last_values_np is not None and self._last_dones_np is not None
         if not (np.isfinite(buf.rewards).all() and np.isfinite(buf.advantages).all()):
             raise NonFiniteError("non-finite rewards or advantages in the rollout")
+        rank_gamma = self.gamma if self.cvar_gamma is None else float(self.cvar_gamma)
         if self.cvar_trajectory == "episode":
             n_envs = buf.rewards.shape[1]
             if self._episode_prefix is None or self._episode_prefix.returns.shape != (n_envs,):
@@ -536,12 +550,12 @@ class RiskAwareOnPolicyAlgorithm(OnPolicyAlgorithm):
                 buf.episode_starts,
                 self._last_values_np,
                 self._last_dones_np,
-                self.gamma,
+                rank_gamma,
                 self._episode_prefix,
             )
         else:
             seg_ids, seg_returns = segment_returns(
-                buf.rewards, buf.episode_starts, self._last_values_np, self._last_dones_np, self.gamma
+                buf.rewards, buf.episode_starts, self._last_values_np, self._last_dones_np, rank_gamma
             )
         lam = self.cvar_lambda if self.robust else 0.0
         adjusted = risk.cvar_advantages(

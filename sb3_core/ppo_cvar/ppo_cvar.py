@@ -47,6 +47,7 @@ class PPOCVaR(RiskAwareOnPolicyAlgorithm):
     :param cvar_lambda: weight lambda >= 0 of the CVaR term (Eq. 1); 0 is plain (mean-objective) PPO
     :param cvar_estimator: the CVaR policy-gradient estimator, ``"tail_advantage"`` or ``"tamar"`` (see the base class)
     :param cvar_trajectory: what the CVaR tail ranks, ``"episode"`` or ``"segment"`` (see the base class)
+    :param cvar_gamma: the discount of the returns the CVaR tail ranks (None: ``gamma``; 1.0: undiscounted)
     :param robust: False switches the CVaR term off (lambda = 0)
     :param ensemble_coef: weight of the ensemble regression loss in the critic loss
     :param bootstrap: ``"poisson"`` or ``"bernoulli"`` masks per transition per head
@@ -85,6 +86,7 @@ class PPOCVaR(RiskAwareOnPolicyAlgorithm):
         cvar_lambda: float = 0.95,
         cvar_estimator: str = "tail_advantage",
         cvar_trajectory: str = "episode",
+        cvar_gamma: float | None = None,
         robust: bool = True,
         ensemble_coef: float = 1.0,
         bootstrap: str = "poisson",
@@ -124,6 +126,7 @@ class PPOCVaR(RiskAwareOnPolicyAlgorithm):
             cvar_lambda=cvar_lambda,
             cvar_estimator=cvar_estimator,
             cvar_trajectory=cvar_trajectory,
+            cvar_gamma=cvar_gamma,
             # PPO-CVaR is risk-sensitive only: no uncertainty penalty
             uncertainty_coef=0.0,
             robust=robust,

@@ -65,6 +65,7 @@ class TRPOU(RiskAwareOnPolicyAlgorithm):
     :param cvar_lambda: weight lambda >= 0 of the CVaR term (Eq. 1); 0 (the default) is the mean objective
     :param cvar_estimator: the CVaR policy-gradient estimator, ``"tail_advantage"`` or ``"tamar"`` (see the base class)
     :param cvar_trajectory: what the CVaR tail ranks, ``"episode"`` or ``"segment"`` (see the base class)
+    :param cvar_gamma: the discount of the returns the CVaR tail ranks (None: ``gamma``; 1.0: undiscounted)
     :param robust: False switches off both the CVaR term and the uncertainty penalty
     :param ensemble_coef: weight of the ensemble regression loss in the critic loss
     :param bootstrap: ``"poisson"`` or ``"bernoulli"`` masks per transition per head
@@ -107,6 +108,7 @@ class TRPOU(RiskAwareOnPolicyAlgorithm):
         cvar_lambda: float = 0.0,
         cvar_estimator: str = "tail_advantage",
         cvar_trajectory: str = "episode",
+        cvar_gamma: float | None = None,
         robust: bool = True,
         ensemble_coef: float = 1.0,
         bootstrap: str = "poisson",
@@ -157,6 +159,7 @@ class TRPOU(RiskAwareOnPolicyAlgorithm):
             cvar_lambda=cvar_lambda,
             cvar_estimator=cvar_estimator,
             cvar_trajectory=cvar_trajectory,
+            cvar_gamma=cvar_gamma,
             uncertainty_coef=uncertainty_coef,
             robust=robust,
             ensemble_coef=ensemble_coef,
