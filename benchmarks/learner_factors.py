@@ -38,6 +38,8 @@ FACTORS: dict[str, tuple[str, dict[str, Any]]] = {
     "cvar_lambda_0.25": ("core_no_gate", {"cvar_lambda": 0.25}),
     "no_uncertainty_penalty": ("core_no_gate", {"uncertainty_coef": 0.0}),
     "no_trust_region": ("core_no_gate", {"target_kl": 10.0}),
+    # With gSDE the backtracking binds at nearly every update (1-3 halvings on the pendulum lane)
+    "no_cvar_no_trust_region": ("core_no_gate", {"cvar_lambda": 0.0, "target_kl": 10.0}),
     "target_kl_0.02": ("core_no_gate", {"target_kl": 0.02}),
     "target_kl_0.05": ("core_no_gate", {"target_kl": 0.05}),
     "target_kl_0.1": ("core_no_gate", {"target_kl": 0.1}),
