@@ -59,6 +59,12 @@ FACTORS: dict[str, tuple[str, dict[str, Any]]] = {
     # The paired gate's truncation of the behaviour-to-proximal importance weights (1 by default)
     "gate_behaviour_weight_2": ("core", {"max_behaviour_weight": 2.0}),
     "gate_behaviour_weight_inf": ("core", {"max_behaviour_weight": 1e9}),
+    # CORE's lane with the zoo's gSDE and a wider trust region (gSDE's KL per update is larger: epsilon 0.05 bound
+    # at nearly every update), without and with the paired gate
+    "lane_sde_kl_0.2": ("core_lane_no_gate", {"use_sde": True, "sde_sample_freq": 4, "target_kl": 0.2}),
+    "gate_sde_kl_0.2": ("core", {"use_sde": True, "sde_sample_freq": 4, "target_kl": 0.2}),
+    "lane_sde_no_trust_region": ("core_lane_no_gate", {"use_sde": True, "sde_sample_freq": 4, "target_kl": 10.0}),
+    "gate_sde_no_trust_region": ("core", {"use_sde": True, "sde_sample_freq": 4, "target_kl": 10.0}),
     # The paired gate with the zoo's gSDE (the pendulum lane of core.yml has it off)
     "gate_with_sde": ("core", {"use_sde": True, "sde_sample_freq": 4}),
     # The paired gate scoring whole episodes: a window of pairs (and the matched reset that ends it) waits for
