@@ -11,12 +11,11 @@ reference runs are shared.
 from __future__ import annotations
 
 import argparse
-import json
 import os
 from concurrent.futures import ProcessPoolExecutor, as_completed
 from typing import Any
 
-from learner_parity import LANES, VARIANTS, run_one, summary
+from learner_parity import LANES, VARIANTS, cached_run, run_one, summary
 
 #: factor name -> (base method, CORE kwargs on top of the zoo's settings)
 FACTORS: dict[str, tuple[str, dict[str, Any]]] = {
@@ -63,6 +62,21 @@ FACTORS: dict[str, tuple[str, dict[str, Any]]] = {
     # at nearly every update), without and with the paired gate
     "lane_sde_kl_0.2": ("core_lane_no_gate", {"use_sde": True, "sde_sample_freq": 4, "target_kl": 0.2}),
     "gate_sde_kl_0.2": ("core", {"use_sde": True, "sde_sample_freq": 4, "target_kl": 0.2}),
+    # ... with every candidate promoted (the pairs' data without the gate's decisions), or with the incumbent's side
+    # of the pairs kept out of the actor's loss
+    "gate_sde_kl_0.2_always_promote": (
+        "core",
+        {
+            "use_sde": True,
+            "sde_sample_freq": 4,
+            "target_kl": 0.2,
+            "gate_kwargs": {"n_seeds": 4, "threshold_rule": "anchored", "anchor": -1e9},
+        },
+    ),
+    "gate_sde_kl_0.2_skip_incumbent": (
+        "core",
+        {"use_sde": True, "sde_sample_freq": 4, "target_kl": 0.2, "train_on_incumbent": False},
+    ),
     "lane_sde_no_trust_region": ("core_lane_no_gate", {"use_sde": True, "sde_sample_freq": 4, "target_kl": 10.0}),
     "gate_sde_no_trust_region": ("core", {"use_sde": True, "sde_sample_freq": 4, "target_kl": 10.0}),
     # The paired gate with the zoo's gSDE (the pendulum lane of core.yml has it off)
@@ -144,11 +158,13 @@ def main() -> None:
             for seed in args.seeds:
                 for name in ["recurrent_ppo", *(f"factor_{f}" for f in args.factors)]:
                     path = os.path.join(args.out, "runs", f"{lane}-{variant}-{name}-seed{seed}.json")
-                    if os.path.exists(path):
-                        with open(path) as fh:
-                            records.append(json.load(fh))
+                    method, overrides = (
+                        ("recurrent_ppo", {}) if name == "recurrent_ppo" else FACTORS[name[len("factor_") :]]
+                    )
+                    record = cached_run(path, lane, method, overrides)
+                    if record is not None:
+                        records.append(record)
                     elif name != "recurrent_ppo":
-                        method, overrides = FACTORS[name[len("factor_") :]]
                         jobs.append((lane, variant, method, seed, eval_seeds, args.out, args.budget, overrides, name))
     print(f"{len(records)} runs found, {len(jobs)} to run", flush=True)
     with ProcessPoolExecutor(max_workers=args.workers) as pool:

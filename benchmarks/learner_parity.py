@@ -115,6 +115,39 @@ def method_kwargs(method: str, kwargs: dict[str, Any], lane: str | None = None) 
     return kwargs, dropped
 
 
+def run_kwargs(
+    lane: str, method: str, overrides: dict[str, Any] | None = None
+) -> tuple[dict[str, Any], dict[str, Any], list[str]]:
+    """The zoo's keys of ``lane``, the constructor kwargs of ``method`` with ``overrides``, and the zoo settings
+    the method does not take."""
+    zoo, base_kwargs = _settings(zoo_entry(lane))
+    kwargs, dropped = method_kwargs(method, base_kwargs, lane)
+    kwargs.update(overrides or {})
+    if kwargs.get("chunk_len") == "n_steps":
+        kwargs["chunk_len"] = kwargs["n_steps"]  # one sequence per env and rollout, cut only at episode starts
+    return zoo, kwargs, dropped
+
+
+def cached_run(path: str, lane: str, method: str, overrides: dict[str, Any] | None = None) -> dict[str, Any] | None:
+    """The run stored at ``path`` if it was trained with the settings ``method`` has now, else None (then it is
+    trained again): a lane's settings in hyperparams/core.yml may have changed since."""
+    if not os.path.exists(path):
+        return None
+    with open(path) as fh:
+        record = json.load(fh)
+    _, kwargs, _ = run_kwargs(lane, method, overrides)
+    planned = {k: repr(v) for k, v in kwargs.items()}
+    if record.get("settings") != planned:
+        changed = sorted(
+            k
+            for k in planned.keys() | record.get("settings", {}).keys()
+            if planned.get(k) != record.get("settings", {}).get(k)
+        )
+        print(f"{os.path.basename(path)}: trained with other settings ({', '.join(changed)}), trained again")
+        return None
+    return record
+
+
 def run_one(
     lane: str,
     variant: str,
@@ -140,11 +173,7 @@ def run_one(
     from sb3_core.envs.registration import fast_lane_id
 
     env_id = fast_lane_id(lane, VARIANTS[variant])
-    zoo, base_kwargs = _settings(zoo_entry(lane))
-    kwargs, dropped = method_kwargs(method, base_kwargs, lane)
-    kwargs.update(overrides or {})
-    if kwargs.get("chunk_len") == "n_steps":
-        kwargs["chunk_len"] = kwargs["n_steps"]  # one sequence per env and rollout, cut only at episode starts
+    zoo, kwargs, dropped = run_kwargs(lane, method, overrides)
     label = label or method
     env = make_vec_env(env_id, n_envs=int(zoo["n_envs"]), seed=seed)
     if zoo.get("normalize"):
@@ -293,9 +322,9 @@ def main() -> None:
             for method in args.methods:
                 for seed in args.seeds:
                     path = os.path.join(args.out, "runs", f"{lane}-{variant}-{method}-seed{seed}.json")
-                    if os.path.exists(path) and method not in args.rerun:
-                        with open(path) as fh:
-                            records.append(json.load(fh))
+                    record = None if method in args.rerun else cached_run(path, lane, method)
+                    if record is not None:
+                        records.append(record)
                     else:
                         jobs.append((lane, variant, method, seed))
     print(f"{len(records)} runs found, {len(jobs)} to run", flush=True)

@@ -24,11 +24,12 @@ sb3_core/PendulumNoVel-v0: &pendulum
   n_epochs: 10
   clip_range: 0.2
   ent_coef: 0.0
-  # No gSDE (the zoo's entry has it): with the paired gate it learned far slower on this lane (seed 1, 100k:
-  # -447 against -223 without; benchmarks/learner_factors.py gate_with_sde), and CORE without the gate did better
-  # without it too (5 seeds: -169 against -278; benchmarks/learner_parity.py)
-  use_sde: false
-  target_kl: 0.05
+  # The zoo's gSDE, with a wider trust region than CORE's default 0.05: gSDE's per-state scale moves with the actor's
+  # features, ten epochs reach a mean KL of 0.1-0.5, and 0.05 cut nearly every update to 1/2-1/8 of its step; under
+  # the moderate shift that held CORE 300 below RecurrentPPO (benchmarks/learner_factors.py no_trust_region)
+  use_sde: true
+  sde_sample_freq: 4
+  target_kl: 0.2
   chunk_len: 32
   cvar_alpha: 0.4
   cvar_lambda: 0.95

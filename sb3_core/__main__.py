@@ -12,6 +12,7 @@ import argparse
 import os
 import sys
 import time
+from typing import Any
 
 import numpy as np
 
@@ -27,6 +28,32 @@ def _format_row(row: dict) -> str:
     )
 
 
+#: The pendulum lane's entry of hyperparams/core.yml (RL-Zoo's tuned ppo_lstm settings of PendulumNoVel with gSDE,
+#: CORE's chunk length and trust region), the demo's settings; a test keeps the two in step
+PENDULUM_LANE: dict[str, Any] = dict(
+    n_steps=1024,
+    batch_size=128,
+    gamma=0.9,
+    gae_lambda=0.95,
+    learning_rate=1e-3,
+    n_epochs=10,
+    clip_range=0.2,
+    ent_coef=0.0,
+    use_sde=True,
+    sde_sample_freq=4,
+    target_kl=0.2,
+    chunk_len=32,
+)
+
+
+def pendulum_lane_kwargs() -> dict[str, Any]:
+    """CORE's keyword arguments on the pendulum lane: :data:`PENDULUM_LANE` and its policy_kwargs."""
+    from torch import nn
+
+    policy_kwargs = dict(ortho_init=False, activation_fn=nn.ReLU, lstm_hidden_size=64, net_arch=dict(pi=[64], vf=[64]))
+    return {**PENDULUM_LANE, "policy_kwargs": policy_kwargs}
+
+
 def demo(args: argparse.Namespace) -> int:
     import torch as th
     from stable_baselines3.common.env_util import make_vec_env
@@ -39,26 +66,16 @@ def demo(args: argparse.Namespace) -> int:
     th.set_num_threads(1)
     os.makedirs(args.log_dir, exist_ok=True)
     log_path = os.path.join(args.log_dir, "gate.jsonl")
-    # The pendulum lane's entry of hyperparams/core.yml: RL-Zoo's tuned ppo_lstm settings of PendulumNoVel
     from stable_baselines3.common.vec_env import VecNormalize
-    from torch import nn
 
-    env = VecNormalize(make_vec_env(args.env, n_envs=4, seed=args.seed), gamma=0.9)
+    env = VecNormalize(make_vec_env(args.env, n_envs=4, seed=args.seed), gamma=PENDULUM_LANE["gamma"])
     model = CORE(
         args.policy,
         env,
-        n_steps=1024,
-        batch_size=128,
-        gamma=0.9,
-        learning_rate=1e-3,
-        use_sde=True,
-        sde_sample_freq=4,
         seed=args.seed,
         verbose=0,
         tensorboard_log=os.path.join(args.log_dir, "tb"),
-        policy_kwargs=dict(
-            ortho_init=False, activation_fn=nn.ReLU, lstm_hidden_size=64, net_arch=dict(pi=[64], vf=[64])
-        ),
+        **pendulum_lane_kwargs(),
     )
     print(f"Training CORE ({args.policy}) on {args.env} for {args.timesteps} env steps (gate steps included)")
     start = time.perf_counter()

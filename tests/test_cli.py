@@ -30,3 +30,17 @@ def test_demo_trains_and_prints_the_gate_decisions(tmp_path) -> None:
     rows = [json.loads(line) for line in (tmp_path / "gate.jsonl").read_text().splitlines()]
     assert rows and "Gate decisions" in out and "promotion rate" in out
     assert (tmp_path / "core_model.zip").exists()
+
+
+def test_demo_trains_with_the_pendulum_lane_settings_of_core_yml() -> None:
+    # The README's main job trains at the lane's settings: hyperparams/core.yml and the demo must not drift apart
+    from pathlib import Path
+
+    import yaml
+
+    from sb3_core.__main__ import PENDULUM_LANE
+
+    entry = yaml.safe_load((Path(__file__).parent.parent / "hyperparams" / "core.yml").read_text())
+    lane = entry["sb3_core/PendulumNoVel-Shift-v0"]
+    assert {key: lane[key] for key in PENDULUM_LANE} == PENDULUM_LANE
+    assert lane["use_sde"] is True and lane["target_kl"] == 0.2

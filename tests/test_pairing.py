@@ -423,3 +423,35 @@ def test_the_gate_judges_in_the_env_being_trained(policy, env_fn) -> None:
     model.learn(1280, callback=recorder)
     assert recorder.records and model.total_gate_env_steps == 0
     assert all(r.unmatched_pairs == 0 for r in recorder.records)
+
+
+@pytest.mark.parametrize("train_on_incumbent", [True, False])
+def test_train_on_incumbent_keeps_the_incumbents_steps_out_of_the_actor_loss(train_on_incumbent) -> None:
+    # Envs 0 and 2 act with the incumbent while their pair episodes run (envs 1 and 3 with the candidate)
+    model = CORE(
+        "MlpLstmPolicy",
+        make_vec_env("Pendulum-v1", n_envs=4, seed=0),
+        **{**SMALL, "n_steps": 64},
+        gate_kwargs=dict(n_seeds=2, threshold_rule="anchored"),
+        train_on_incumbent=train_on_incumbent,
+    )
+    weights = []
+    original = CORE._judge_pairs
+
+    def spy(self, critic):
+        weights.append(self.rollout_buffer.actor_weights.copy())
+        return original(self, critic)
+
+    CORE._judge_pairs = spy  # type: ignore[method-assign]
+    try:
+        model.learn(64 * 4 * 4)
+    finally:
+        CORE._judge_pairs = original  # type: ignore[method-assign]
+    stacked = np.stack(weights)  # (rollouts, n_steps, n_envs)
+    if train_on_incumbent:
+        assert (stacked == 1.0).all()
+        return
+    assert set(np.unique(stacked)) == {0.0, 1.0}
+    # Only incumbent envs are left out; every judged rollout starts with its pairs running
+    assert (stacked[:, :, 1::2] == 1.0).all()
+    assert (stacked[:, 0, 0::2] == 0.0).all()

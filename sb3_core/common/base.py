@@ -656,6 +656,7 @@ class RiskAwareOnPolicyAlgorithm(OnPolicyAlgorithm):
                 log_ratio = log_prob - batch.proximal_log_prob
                 ratio = th.exp(log_ratio)
                 weight = th.exp(batch.proximal_log_prob - batch.old_log_prob).clamp(max=self.max_behaviour_weight)
+                weight = weight * batch.actor_weight
                 surrogate = th.min(advantages * ratio, advantages * th.clamp(ratio, 1 - clip_range, 1 + clip_range))
                 policy_loss = -(weight * surrogate).mean()
                 # U(theta) = E_{a ~ pi_theta}[Var_m Q(h, a)], estimated with the likelihood ratio on rollout actions
@@ -806,6 +807,7 @@ class RiskAwareOnPolicyAlgorithm(OnPolicyAlgorithm):
                 kls.append(self._kl_to(dist, ref))
                 ratio = th.exp(dist.log_prob(self._policy_actions(batch)) - batch.proximal_log_prob)
                 weight = th.exp(batch.proximal_log_prob - batch.old_log_prob).clamp(max=self.max_behaviour_weight)
+                weight = weight * batch.actor_weight
                 advantages = th.as_tensor(gae[batch.flat_index.cpu().numpy()], device=self.device)
                 gains.append(weight * (ratio - 1.0) * advantages)
         gain = float(th.cat(gains).mean().item()) * self._reward_scale()

@@ -27,6 +27,7 @@ class ChunkSamples(NamedTuple):
     advantages: th.Tensor  # risk-adjusted advantages (Eq. 1)
     returns: th.Tensor
     uncertainty: th.Tensor  # clamped ensemble variance per step (Eq. 2)
+    actor_weight: th.Tensor  # 1, or 0 where the step does not train the actor (see CORE's train_on_incumbent)
     bootstrap_weights: th.Tensor  # (M, n_valid)
     rnn_states: RNNStates  # state before the first step of each sequence, (n_layers, n_sequences, hidden)
     sequence_mask: th.Tensor  # (n_sequences, chunk_len) bool, True on real steps (a prefix of each row)
@@ -117,6 +118,7 @@ class _ChunkStorageMixin:
         # The update's proximal policy; the behaviour policy's log-probabilities until the update says otherwise
         self.proximal_log_probs = np.zeros((self.buffer_size, self.n_envs), dtype=np.float32)
         self.bootstrap_weights = np.ones((self.n_heads, self.buffer_size, self.n_envs), dtype=np.float32)
+        self.actor_weights = np.ones((self.buffer_size, self.n_envs), dtype=np.float32)
         self._static: dict[str, Any] | None = None
 
     def compute_returns_and_advantage(self, last_values: th.Tensor, dones: np.ndarray) -> None:
@@ -161,6 +163,7 @@ class _ChunkStorageMixin:
             "advantages": self.risk_advantages.reshape(-1),
             "uncertainty": self.uncertainty.reshape(-1),
             "proximal_log_prob": self.proximal_log_probs.reshape(-1),
+            "actor_weight": self.actor_weights.reshape(-1),
         }
         boot = self.bootstrap_weights.reshape(self.n_heads, -1)
         for begin, end in zip(bounds[:-1], bounds[1:], strict=True):
@@ -216,6 +219,7 @@ class _ChunkStorageMixin:
             advantages=take(fresh["advantages"]),
             returns=take(static["returns"]),
             uncertainty=take(fresh["uncertainty"]),
+            actor_weight=take(fresh["actor_weight"]),
             bootstrap_weights=th.as_tensor(boot[:, rows], device=self.device),
             rnn_states=RNNStates(states(self.pi_states), states(self.vf_states)),
             sequence_mask=th.as_tensor(mask, device=self.device),

@@ -106,6 +106,9 @@ class CORE(RiskAwareOnPolicyAlgorithm):
     :param gate_common_noise: paired mode: the two sides of a pair share their action noise (common random
         numbers: a smaller variance of the paired deltas, but the two episodes of a pair are near-duplicates as
         training data); False draws each side's noise independently (the reset seeds stay matched)
+    :param train_on_incumbent: paired mode: the incumbent's side of the pairs trains the actor (importance-weighted,
+        as every step another policy acted). False keeps those steps out of the actor's loss (they still train the
+        critic and score the gate): the actor then learns from the steps its own recent versions acted
     :param gate_every: paired mode: the next candidate is the working actor K updates after the last decision;
         in between the rollouts hold no pairs (the working actor acts in every env), so pairs take a smaller
         share of the data and each candidate is K updates away from its incumbent. Separate mode: judge the
@@ -180,6 +183,7 @@ class CORE(RiskAwareOnPolicyAlgorithm):
         gate_env_kwargs: dict[str, Any] | None = None,
         gate_horizon: int | None = None,
         gate_common_noise: bool = True,
+        train_on_incumbent: bool = True,
         gate_every: int = 1,
         gate_deterministic: bool = True,
         gate_seed_refresh: str = "promote",
@@ -250,6 +254,7 @@ class CORE(RiskAwareOnPolicyAlgorithm):
         self.gate_env_kwargs = dict(gate_env_kwargs or {})
         self.gate_horizon = gate_horizon
         self.gate_common_noise = gate_common_noise
+        self.train_on_incumbent = train_on_incumbent
         self.gate_every = gate_every
         self.gate_deterministic = gate_deterministic
         self.gate_seed_refresh = gate_seed_refresh
@@ -530,6 +535,10 @@ class CORE(RiskAwareOnPolicyAlgorithm):
             log_probs = th.where(here, side_log_probs, log_probs)
             pi_state = tuple(th.where(here.view(1, -1, 1), new, old) for new, old in zip(state, pi_state, strict=True))
         assert actions is not None and log_probs is not None and pi_state is not None
+        if not self.train_on_incumbent:
+            # This step's row of the buffer (it is stored after the env step): the incumbent's side does not train
+            # the actor
+            self.rollout_buffer.actor_weights[self.rollout_buffer.pos] = roles != INCUMBENT
         actions = actions.reshape((-1, *(self.action_space.shape or ())))
         return actions, values, log_probs, RNNStates(pi_state, vf_state)
 
