@@ -455,3 +455,37 @@ def test_train_on_incumbent_keeps_the_incumbents_steps_out_of_the_actor_loss(tra
     # Only incumbent envs are left out; every judged rollout starts with its pairs running
     assert (stacked[:, :, 1::2] == 1.0).all()
     assert (stacked[:, 0, 0::2] == 0.0).all()
+
+
+def test_a_non_finite_update_after_a_decision_does_not_stop_the_gate() -> None:
+    # An update rolled back as non-finite in an iteration that also decided: the next candidate's pairs must still
+    # start (the decided candidate was once kept, and no pair ever ran again)
+    from sb3_core.common.base import NonFiniteError
+
+    model = CORE(
+        "MlpLstmPolicy",
+        make_vec_env("Pendulum-v1", n_envs=4, seed=0),
+        **{**SMALL, "n_steps": 64},
+        gate_kwargs=dict(n_seeds=2, threshold_rule="anchored"),
+    )
+    decided_at = []
+    original_judge, original_step = CORE._judge_pairs, CORE._candidate_step
+
+    def judge(self, critic):
+        decided = original_judge(self, critic)
+        if decided:
+            decided_at.append(self.gate_iteration)
+        return decided
+
+    def step(self, before, clip_range, epsilon):
+        if decided_at and decided_at[0] == self.gate_iteration:
+            raise NonFiniteError("actor loss is not finite")
+        return original_step(self, before, clip_range, epsilon)
+
+    CORE._judge_pairs, CORE._candidate_step = judge, step  # type: ignore[method-assign]
+    try:
+        model.learn(64 * 4 * 16)
+    finally:
+        CORE._judge_pairs, CORE._candidate_step = original_judge, original_step  # type: ignore[method-assign]
+    assert model.nonfinite_events == 1
+    assert len(decided_at) >= 3 and decided_at[-1] > decided_at[0] + 2

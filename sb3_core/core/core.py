@@ -630,6 +630,12 @@ class CORE(RiskAwareOnPolicyAlgorithm):
         # Eqs. 6-9, paired gate: the candidate against the incumbent on the pairs it has completed, before the
         # working actor moves on (a rollback restarts it from theta_k)
         judged = self._paired and self._candidate is not None and self._judge_pairs(critic)
+        if judged:
+            # The decided candidate is done with, whatever the update below does: the next one is taken after
+            # the next good update, and no pair runs while there is none
+            self._candidate = None
+            self._updates_to_candidate = self.gate_every - 1
+            self._matched_pairs(self.n_envs).restart()
 
         # Eq. 3: the working actor's step, backtracked into KL(pi_after || pi_before) <= epsilon
         step = self._guarded_update(lambda before: self._candidate_step(before, clip_range, epsilon))
@@ -644,10 +650,6 @@ class CORE(RiskAwareOnPolicyAlgorithm):
             self._decide_without_gate("promote", "no_gate", critic.u_rollout, step)
         elif self._paired:
             self._gain_since_candidate += step.surrogate_gain
-            if judged:
-                self._candidate = None
-                self._updates_to_candidate = self.gate_every - 1
-                self._matched_pairs(self.n_envs).restart()  # no pair runs on while there is no candidate
             if self._candidate is None and self._updates_to_candidate > 0:
                 self._updates_to_candidate -= 1
             elif self._candidate is None:
