@@ -49,7 +49,7 @@ def audit_one(
 
     env_id = fast_lane_id(lane, VARIANTS[variant])
     zoo, base = _settings(zoo_entry(lane))
-    kwargs, _ = method_kwargs("core", base, lane)
+    kwargs, _ = method_kwargs("core", base, lane, variant)
     env = make_vec_env(env_id, n_envs=int(zoo["n_envs"]), seed=seed)
     if zoo.get("normalize"):
         env = VecNormalize(env, gamma=float(kwargs.get("gamma", 0.99)))

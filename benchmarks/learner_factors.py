@@ -161,7 +161,7 @@ def main() -> None:
                     method, overrides = (
                         ("recurrent_ppo", {}) if name == "recurrent_ppo" else FACTORS[name[len("factor_") :]]
                     )
-                    record = cached_run(path, lane, method, overrides)
+                    record = cached_run(path, lane, variant, method, overrides)
                     if record is not None:
                         records.append(record)
                     elif name != "recurrent_ppo":

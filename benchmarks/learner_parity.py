@@ -76,17 +76,22 @@ CORE_LANE_KEYS = ("chunk_len", "target_kl")
 GATE_LANE_KEYS = ("use_sde", "sde_sample_freq", "gate_mode", "gate_profile", "gate_kwargs", "gate_horizon")
 
 
-def core_lane_settings(lane: str, keys: tuple[str, ...] = CORE_LANE_KEYS) -> dict[str, Any]:
-    """CORE's entry of ``lane`` in this repository's hyperparams/core.yml, restricted to ``keys``."""
+def core_lane_settings(lane: str, keys: tuple[str, ...] = CORE_LANE_KEYS, variant: str = "nominal") -> dict[str, Any]:
+    """CORE's entry of ``lane`` under ``variant`` in this repository's hyperparams/core.yml, restricted to ``keys``."""
     import yaml
 
     path = os.path.join(os.path.dirname(os.path.abspath(__file__)), "..", "hyperparams", "core.yml")
     with open(path) as fh:
-        entry = yaml.safe_load(fh)[f"sb3_core/{lane}-v0"]
+        entries = yaml.safe_load(fh)
+    from sb3_core.envs.registration import fast_lane_id
+
+    entry = entries[fast_lane_id(lane, VARIANTS[variant])]
     return {k: entry[k] for k in keys if k in entry}
 
 
-def method_kwargs(method: str, kwargs: dict[str, Any], lane: str | None = None) -> tuple[dict[str, Any], list[str]]:
+def method_kwargs(
+    method: str, kwargs: dict[str, Any], lane: str | None = None, variant: str = "nominal"
+) -> tuple[dict[str, Any], list[str]]:
     """Constructor kwargs of ``method`` from the zoo's RecurrentPPO kwargs, and the keys it does not take."""
     kwargs = {**kwargs, "policy_kwargs": dict(kwargs.get("policy_kwargs", {}))}
     dropped: list[str] = []
@@ -102,7 +107,7 @@ def method_kwargs(method: str, kwargs: dict[str, Any], lane: str | None = None) 
         dropped.append("policy_kwargs.enable_critic_lstm")
     if lane is not None:
         gated_lane = method in ("core", "core_lane_no_gate", "core_separate")
-        kwargs.update(core_lane_settings(lane, CORE_LANE_KEYS + (GATE_LANE_KEYS if gated_lane else ())))
+        kwargs.update(core_lane_settings(lane, CORE_LANE_KEYS + (GATE_LANE_KEYS if gated_lane else ()), variant))
         if gated_lane and not kwargs.get("use_sde", False):
             kwargs.pop("sde_sample_freq", None)
     if method.startswith("core_no_gate") or method == "core_lane_no_gate":
@@ -116,26 +121,28 @@ def method_kwargs(method: str, kwargs: dict[str, Any], lane: str | None = None) 
 
 
 def run_kwargs(
-    lane: str, method: str, overrides: dict[str, Any] | None = None
+    lane: str, variant: str, method: str, overrides: dict[str, Any] | None = None
 ) -> tuple[dict[str, Any], dict[str, Any], list[str]]:
     """The zoo's keys of ``lane``, the constructor kwargs of ``method`` with ``overrides``, and the zoo settings
     the method does not take."""
     zoo, base_kwargs = _settings(zoo_entry(lane))
-    kwargs, dropped = method_kwargs(method, base_kwargs, lane)
+    kwargs, dropped = method_kwargs(method, base_kwargs, lane, variant)
     kwargs.update(overrides or {})
     if kwargs.get("chunk_len") == "n_steps":
         kwargs["chunk_len"] = kwargs["n_steps"]  # one sequence per env and rollout, cut only at episode starts
     return zoo, kwargs, dropped
 
 
-def cached_run(path: str, lane: str, method: str, overrides: dict[str, Any] | None = None) -> dict[str, Any] | None:
+def cached_run(
+    path: str, lane: str, variant: str, method: str, overrides: dict[str, Any] | None = None
+) -> dict[str, Any] | None:
     """The run stored at ``path`` if it was trained with the settings ``method`` has now, else None (then it is
     trained again): a lane's settings in hyperparams/core.yml may have changed since."""
     if not os.path.exists(path):
         return None
     with open(path) as fh:
         record = json.load(fh)
-    _, kwargs, _ = run_kwargs(lane, method, overrides)
+    _, kwargs, _ = run_kwargs(lane, variant, method, overrides)
     planned = {k: repr(v) for k, v in kwargs.items()}
     if record.get("settings") != planned:
         changed = sorted(
@@ -173,7 +180,7 @@ def run_one(
     from sb3_core.envs.registration import fast_lane_id
 
     env_id = fast_lane_id(lane, VARIANTS[variant])
-    zoo, kwargs, dropped = run_kwargs(lane, method, overrides)
+    zoo, kwargs, dropped = run_kwargs(lane, variant, method, overrides)
     label = label or method
     env = make_vec_env(env_id, n_envs=int(zoo["n_envs"]), seed=seed)
     if zoo.get("normalize"):
@@ -322,7 +329,7 @@ def main() -> None:
             for method in args.methods:
                 for seed in args.seeds:
                     path = os.path.join(args.out, "runs", f"{lane}-{variant}-{method}-seed{seed}.json")
-                    record = None if method in args.rerun else cached_run(path, lane, method)
+                    record = None if method in args.rerun else cached_run(path, lane, variant, method)
                     if record is not None:
                         records.append(record)
                     else:

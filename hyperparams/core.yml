@@ -24,12 +24,11 @@ sb3_core/PendulumNoVel-v0: &pendulum
   n_epochs: 10
   clip_range: 0.2
   ent_coef: 0.0
-  # The zoo's gSDE, with a wider trust region than CORE's default 0.05: gSDE's per-state scale moves with the actor's
-  # features, ten epochs reach a mean KL of 0.1-0.5, and 0.05 cut nearly every update to 1/2-1/8 of its step; under
-  # the moderate shift that held CORE 300 below RecurrentPPO (benchmarks/learner_factors.py no_trust_region)
-  use_sde: true
-  sde_sample_freq: 4
-  target_kl: 0.2
+  # No gSDE on the nominal lane (the zoo's entry has it): without the gate, 5 seeds, -173.3 / -217.1 against
+  # -196.0 / -311.6 with gSDE and epsilon 0.2 (benchmarks/learner_factors.py lane_sde_kl_0.2); the trust region
+  # never binds here without gSDE
+  use_sde: false
+  target_kl: 0.05
   chunk_len: 32
   cvar_alpha: 0.4
   cvar_lambda: 0.95
@@ -38,10 +37,18 @@ sb3_core/PendulumNoVel-v0: &pendulum
   gate_profile: 'default'
   gate_kwargs: {n_seeds: 4, threshold_rule: anchored, z_yellow: 1.0, z_green: 0.0}
   policy_kwargs: "dict(ortho_init=False, activation_fn=nn.ReLU, lstm_hidden_size=64, net_arch=dict(pi=[64], vf=[64]))"
-sb3_core/PendulumNoVel-Shift-v0: *pendulum
-sb3_core/PendulumNoVel-Shift-Mild-v0: *pendulum
-sb3_core/PendulumNoVel-Shift-Severe-v0: *pendulum
-sb3_core/PendulumNoVel-Shift-CoShift-v0: *pendulum
+# Under the shifts, the zoo's gSDE with a wider trust region than CORE's default 0.05: gSDE's per-state scale moves
+# with the actor's features, ten epochs reach a mean KL of 0.1-0.5, and 0.05 cut nearly every update to 1/2-1/8 of
+# its step. Under the moderate shift that held CORE near -640 to -730 (RecurrentPPO: -426); with gSDE and 0.2, 5
+# seeds, -376.7 mean without the gate (benchmarks/learner_factors.py lane_sde_kl_0.2, no_trust_region)
+sb3_core/PendulumNoVel-Shift-v0: &pendulum_shift
+  <<: *pendulum
+  use_sde: true
+  sde_sample_freq: 4
+  target_kl: 0.2
+sb3_core/PendulumNoVel-Shift-Mild-v0: *pendulum_shift
+sb3_core/PendulumNoVel-Shift-Severe-v0: *pendulum_shift
+sb3_core/PendulumNoVel-Shift-CoShift-v0: *pendulum_shift
 
 # Fast lane: CartPole-v1 observing (x, theta) only; 500-step episodes.
 sb3_core/CartPoleNoVel-v0: &cartpole
