@@ -1,11 +1,13 @@
 # RL-Zoo hyperparameters of CORE (sb3_core.CORE), read by `sb3-core-zoo train --algo core` when no --conf-file
-# is given. One entry per sb3_core id; entries share a block through YAML anchors (&name) and aliases (*name).
+# is given. One entry per sb3_core id; entries share a block through YAML anchors (&name), aliases (*name) and
+# merges (<<: *name).
 # Every key is a CORE constructor parameter or a zoo key (n_timesteps, n_envs, normalize, normalize_kwargs,
 # env_wrapper, vec_env_wrapper, frame_stack, callback, monitor_kwargs, env_kwargs); anything else fails fast.
 # Gate settings: gate, gate_mode ('paired': pairs of training envs, no extra steps | 'separate': extra gate
 # episodes), gate_profile ('default' | 'paper'), gate_kwargs (GateProfile fields, a YAML mapping such as
 # {n_seeds: 8, threshold_rule: adaptive, q: 0.9} or a "dict(...)" string like policy_kwargs; n_seeds is the
-# number of pairs per decision), gate_horizon, monitor_mode, rollback_mode, no_evidence, blend_coef, pivot_*;
+# number of pairs per decision), gate_horizon, monitor_mode, rollback_mode, no_evidence, train_on_incumbent,
+# blend_coef, pivot_*;
 # for the separate gate also gate_every, gate_seed_refresh, gate_deterministic, gate_counts_budget.
 # Override one value on the command line: --hyperparams gate_mode:"'separate'" gate_kwargs:"dict(n_seeds=8)".
 

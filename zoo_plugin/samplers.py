@@ -135,6 +135,8 @@ def _sample_gate(trial: optuna.Trial) -> dict[str, Any]:
         "monitor_mode": trial.suggest_categorical("monitor_mode", ["keep", "blend"]),
         # Paired mode: whether a rollback restarts the working actor from theta_k
         "rollback_mode": trial.suggest_categorical("rollback_mode", ["keep", "restart"]),
+        # Paired mode: whether the incumbent's side of the pairs trains the actor
+        "train_on_incumbent": trial.suggest_categorical("train_on_incumbent", [True, False]),
     }
     rule = trial.suggest_categorical("gate_kwargs.threshold_rule", ["anchored", "adaptive"])
     params["gate_kwargs.threshold_rule"] = rule
