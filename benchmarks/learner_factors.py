@@ -126,6 +126,8 @@ FACTORS: dict[str, tuple[str, dict[str, Any]]] = {
     "gate_always_promote": ("core", {"gate_kwargs": {"n_seeds": 4, "threshold_rule": "anchored", "anchor": -1e9}}),
     # The paired gate judging every second update: a rollout without pairs after each decision
     "gate_every_2": ("core", {"gate_every": 2}),
+    # The lane's paired gate with the incumbent's side of the pairs kept out of the actor's loss
+    "gate_skip_incumbent": ("core", {"train_on_incumbent": False}),
     # Rollback only when the candidate is worse by more than 2 paired standard errors (1 in the lanes' profile):
     # with 4 pairs a decision, a candidate as good as its incumbent fell below -1 SE about one time in five
     "gate_rollback_2se_segment": (
