@@ -20,6 +20,8 @@ process pool, one torch thread each.
 from __future__ import annotations
 
 import argparse
+import copy
+import functools
 import json
 import os
 import time
@@ -45,13 +47,18 @@ RECURRENT_PPO_BATCH_SIZE = 128
 
 
 def zoo_entry(lane: str) -> dict[str, Any]:
-    """The zoo's tuned ppo_lstm entry of ``lane``, as shipped with the installed rl_zoo3."""
+    """The zoo's tuned ppo_lstm entry of ``lane``, as shipped with the installed rl_zoo3 (a copy: callers pop it)."""
+    return dict(_zoo_entries()[LANES[lane]])
+
+
+@functools.cache
+def _zoo_entries() -> dict[str, Any]:
     import rl_zoo3
     import yaml
 
     path = os.path.join(os.path.dirname(rl_zoo3.__file__), "hyperparams", "ppo_lstm.yml")
     with open(path) as fh:
-        return dict(yaml.safe_load(fh)[LANES[lane]])
+        return yaml.safe_load(fh)
 
 
 def _settings(entry: dict[str, Any]) -> tuple[dict[str, Any], dict[str, Any]]:
@@ -78,15 +85,20 @@ GATE_LANE_KEYS = ("use_sde", "sde_sample_freq", "gate_mode", "gate_profile", "ga
 
 def core_lane_settings(lane: str, keys: tuple[str, ...] = CORE_LANE_KEYS, variant: str = "nominal") -> dict[str, Any]:
     """CORE's entry of ``lane`` under ``variant`` in this repository's hyperparams/core.yml, restricted to ``keys``."""
+    from sb3_core.envs.registration import fast_lane_id
+
+    entry = _core_entries()[fast_lane_id(lane, VARIANTS[variant])]
+    return {k: copy.deepcopy(entry[k]) for k in keys if k in entry}  # the file's values stay as read
+
+
+@functools.cache
+def _core_entries() -> dict[str, Any]:
+    """This repository's hyperparams/core.yml, read once (every cached run's settings are checked against it)."""
     import yaml
 
     path = os.path.join(os.path.dirname(os.path.abspath(__file__)), "..", "hyperparams", "core.yml")
     with open(path) as fh:
-        entries = yaml.safe_load(fh)
-    from sb3_core.envs.registration import fast_lane_id
-
-    entry = entries[fast_lane_id(lane, VARIANTS[variant])]
-    return {k: entry[k] for k in keys if k in entry}
+        return yaml.safe_load(fh)
 
 
 def method_kwargs(
@@ -136,21 +148,18 @@ def run_kwargs(
 def cached_run(
     path: str, lane: str, variant: str, method: str, overrides: dict[str, Any] | None = None
 ) -> dict[str, Any] | None:
-    """The run stored at ``path`` if it was trained with the settings ``method`` has now, else None (then it is
-    trained again): a lane's settings in hyperparams/core.yml may have changed since."""
+    """The run stored at ``path`` if it was trained with the settings ``method`` has now, else None (the caller
+    trains it again): a lane's settings in hyperparams/core.yml may have changed since."""
     if not os.path.exists(path):
         return None
     with open(path) as fh:
         record = json.load(fh)
     _, kwargs, _ = run_kwargs(lane, variant, method, overrides)
     planned = {k: repr(v) for k, v in kwargs.items()}
-    if record.get("settings") != planned:
-        changed = sorted(
-            k
-            for k in planned.keys() | record.get("settings", {}).keys()
-            if planned.get(k) != record.get("settings", {}).get(k)
-        )
-        print(f"{os.path.basename(path)}: trained with other settings ({', '.join(changed)}), trained again")
+    stored = record.get("settings", {})
+    if stored != planned:
+        changed = sorted(k for k in planned.keys() | stored.keys() if planned.get(k) != stored.get(k))
+        print(f"{os.path.basename(path)}: trained with other settings ({', '.join(changed)}), not reused")
         return None
     return record
 

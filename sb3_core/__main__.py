@@ -28,8 +28,8 @@ def _format_row(row: dict) -> str:
     )
 
 
-#: The pendulum lane's entry of hyperparams/core.yml (RL-Zoo's tuned ppo_lstm settings of PendulumNoVel with gSDE,
-#: CORE's chunk length and trust region), the demo's settings; a test keeps the two in step
+#: The shifted pendulum lanes' entry of hyperparams/core.yml (RL-Zoo's tuned ppo_lstm settings of PendulumNoVel with
+#: gSDE, CORE's chunk length and trust region), the demo's settings; a test keeps the two in step
 PENDULUM_LANE: dict[str, Any] = dict(
     n_steps=1024,
     batch_size=128,

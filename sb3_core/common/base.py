@@ -98,10 +98,6 @@ def _require(condition: bool, message: str) -> None:
         raise ValueError(message)
 
 
-def _is_number(value: Any) -> bool:
-    return isinstance(value, (int, float, np.integer, np.floating)) and not isinstance(value, (bool, np.bool_))
-
-
 def _require_int(name: str, value: Any, minimum: int) -> None:
     """An integer count (numpy integers included, bools not) of at least ``minimum``."""
     is_int = isinstance(value, (int, np.integer)) and not isinstance(value, (bool, np.bool_))
@@ -225,7 +221,7 @@ class RiskAwareOnPolicyAlgorithm(OnPolicyAlgorithm):
             f"cvar_trajectory must be one of {CVAR_TRAJECTORIES}, got {cvar_trajectory!r}",
         )
         _require(
-            cvar_gamma is None or (_is_number(cvar_gamma) and 0.0 < cvar_gamma <= 1.0),
+            cvar_gamma is None or (risk.is_real_number(cvar_gamma) and 0.0 < cvar_gamma <= 1.0),
             f"cvar_gamma must be None or a number in (0, 1], got {cvar_gamma!r}",
         )
         risk.validate_nonneg("uncertainty_coef", uncertainty_coef)

@@ -47,7 +47,8 @@ __all__ = [
 _CEIL_TOL = 1e-9
 
 
-def _is_real_number(value: object) -> bool:
+def is_real_number(value: object) -> bool:
+    """A real number (numpy scalars included, bools not)."""
     return isinstance(value, (int, float, np.integer, np.floating)) and not isinstance(value, (bool, np.bool_))
 
 
@@ -62,7 +63,7 @@ def validate_alpha(alpha: float, name: str = "alpha") -> float:
     Raises:
         ValueError: ``"alpha must be in (0, 1], got ..."`` (with ``name`` in place of ``alpha``).
     """
-    if not _is_real_number(alpha) or not (0.0 < float(alpha) <= 1.0):
+    if not is_real_number(alpha) or not (0.0 < float(alpha) <= 1.0):
         raise ValueError(f"{name} must be in (0, 1], got {alpha!r}")
     return float(alpha)
 
@@ -76,7 +77,7 @@ def validate_nonneg(name: str, value: float) -> float:
     Raises:
         ValueError: ``"<name> must be a finite number >= 0, got ..."``.
     """
-    if not _is_real_number(value) or not math.isfinite(float(value)) or float(value) < 0.0:
+    if not is_real_number(value) or not math.isfinite(float(value)) or float(value) < 0.0:
         raise ValueError(f"{name} must be a finite number >= 0, got {value!r}")
     return float(value)
 
