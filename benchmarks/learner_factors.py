@@ -128,6 +128,26 @@ FACTORS: dict[str, tuple[str, dict[str, Any]]] = {
     "gate_every_2": ("core", {"gate_every": 2}),
     # The lane's paired gate with the incumbent's side of the pairs kept out of the actor's loss
     "gate_skip_incumbent": ("core", {"train_on_incumbent": False}),
+    # A non-inferiority gate: promote unless the candidate is credibly worse (observed score below -1 paired SE,
+    # which rolls back); no monitor band. With 4 pairs a decision, a candidate a little better than its incumbent
+    # often scored below 0 and was kept out (monitor), so the committed policy lagged the working actor
+    "gate_promote_unless_worse": (
+        "core",
+        {"gate_kwargs": {"n_seeds": 4, "threshold_rule": "anchored", "z_yellow": 1.0, "z_green": -1.0}},
+    ),
+    # ... with the incumbent's side of the pairs kept out of the actor's loss (with gSDE those steps slowed it)
+    "gate_promote_unless_worse_skip_incumbent": (
+        "core",
+        {
+            "train_on_incumbent": False,
+            "gate_kwargs": {"n_seeds": 4, "threshold_rule": "anchored", "z_yellow": 1.0, "z_green": -1.0},
+        },
+    ),
+    # Fewer pairs at once, the other envs always on the working actor: with a slot per two envs (the default) and
+    # episodes longer than a rollout (CartPoleNoVel), every step of a window was the incumbent's or the frozen
+    # candidate's, and the working actor learned off-policy only
+    "gate_pair_slots_1": ("core", {"gate_pair_slots": 1}),
+    "gate_pair_slots_2": ("core", {"gate_pair_slots": 2}),
     # Rollback only when the candidate is worse by more than 2 paired standard errors (1 in the lanes' profile):
     # with 4 pairs a decision, a candidate as good as its incumbent fell below -1 SE about one time in five
     "gate_rollback_2se_segment": (

@@ -34,6 +34,25 @@ def test_pair_slots_share_seeds_and_roles() -> None:
     assert MatchedPairs.noise_seed(seeds[0]) == MatchedPairs.noise_seed(seeds[1])
 
 
+def test_max_slots_leaves_the_envs_past_the_slots_to_the_working_actor() -> None:
+    pairs = MatchedPairs(n_envs=8, n_steps=4, seed=3, quota=4, max_slots=2)
+    assert pairs.n_slots == 2
+    seeds = pairs.matched_reset()
+    # Two pairs share their seeds; the four other envs draw seeds of their own and run no scored episode
+    assert seeds[0] == seeds[1] and seeds[2] == seeds[3] and len(set(seeds)) == 6
+    assert pairs.acting_roles().tolist() == [INCUMBENT, CANDIDATE, INCUMBENT, CANDIDATE] + [WORKING] * 4
+    # Both windows of two pairs end: the quota of four needs a second matched reset
+    pairs.begin_rollout()
+    pairs.step(0, np.ones(8), np.array([True] * 4 + [False] * 4))
+    assert pairs.n_complete == 2 and pairs.reset_pending
+    pairs.matched_reset()
+    pairs.step(1, np.ones(8), np.array([True] * 4 + [False] * 4))
+    assert pairs.n_complete == 4 and pairs.quota_met
+    assert MatchedPairs(n_envs=8, n_steps=4, max_slots=9).n_slots == 4
+    with pytest.raises(ValueError, match="max_slots"):
+        MatchedPairs(n_envs=8, n_steps=4, max_slots=0)
+
+
 def test_returns_uncertainty_and_completion_by_hand() -> None:
     pairs = MatchedPairs(n_envs=4, n_steps=3, seed=0)
     seeds = pairs.matched_reset()
@@ -226,6 +245,23 @@ def test_once_the_quota_is_met_pair_members_part_ways() -> None:
     obs = model.rollout_buffer.observations
     np.testing.assert_array_equal(obs[0, 0], obs[0, 1])
     assert not np.array_equal(obs[200, 0], obs[200, 1])
+
+
+def test_gate_pair_slots_keeps_the_other_envs_on_the_working_actor() -> None:
+    # One slot of four envs: envs 2 and 3 never run a scored episode (seeds of their own, the working actor's
+    # noise), and a decision on two pairs takes two windows of the one slot
+    recorder = Recorder()
+    env = make_vec_env("Pendulum-v1", n_envs=4, seed=0)
+    kwargs = {**SMALL, "n_steps": 400, "chunk_len": 16}
+    model = CORE("MlpLstmPolicy", env, **kwargs, gate_kwargs=dict(n_seeds=2), gate_pair_slots=1)
+    model.learn(400 * 4 * 3, callback=recorder)
+    assert model._pairs is not None and model._pairs.n_slots == 1
+    assert recorder.records and all(r.n_pairs == 2 for r in recorder.records)
+    obs = model.rollout_buffer.observations
+    np.testing.assert_array_equal(obs[0, 0], obs[0, 1])
+    assert not np.array_equal(obs[0, 2], obs[0, 3])
+    with pytest.raises(ValueError, match="gate_pair_slots must be an integer >= 1"):
+        CORE("MlpLstmPolicy", LANE, gate_pair_slots=0)
 
 
 def test_gate_every_spaces_the_candidates_and_their_pairs() -> None:

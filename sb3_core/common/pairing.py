@@ -67,13 +67,15 @@ class MatchedPairs:
     """Pairs of scored episodes, incumbent against candidate, in the training envs.
 
     :param n_envs: number of training envs; with 2 or more, envs ``2i`` (incumbent) and ``2i + 1`` (candidate)
-        form pair slot ``i`` and an odd last env is never scored (it acts with the working actor); with one env,
-        pairs are sequential
+        form pair slot ``i`` and the envs past the last slot (an odd last env) are never scored (they act with the
+        working actor); with one env, pairs are sequential
     :param n_steps: steps per env per rollout (the shape of :meth:`add_uncertainty`'s array)
     :param horizon: score only the first ``horizon`` steps of an episode (None: the whole episode)
     :param seed: seeds the generator of reset seeds
     :param quota: complete pairs a decision needs: once a candidate has them, no new pair starts (None: pairs
         go on until the candidate changes)
+    :param max_slots: the most pairs scored at once (None: ``n_envs // 2``); the envs past the slots never run a
+        scored episode and always act with the working actor, so it keeps on-policy data while pairs run
     """
 
     n_envs: int
@@ -81,6 +83,7 @@ class MatchedPairs:
     horizon: int | None = None
     seed: int = 0
     quota: int | None = None
+    max_slots: int | None = None
     rng: np.random.Generator = field(init=False)
     roles: np.ndarray = field(init=False)
     # This candidate's scored episodes, appended in pairs: (2j, 2j + 1) = (incumbent, candidate) of pair j
@@ -97,6 +100,8 @@ class MatchedPairs:
             raise ValueError(f"horizon must be >= 1 or None, got {self.horizon}")
         if self.quota is not None and self.quota < 1:
             raise ValueError(f"quota must be >= 1 or None, got {self.quota}")
+        if self.max_slots is not None and self.max_slots < 1:
+            raise ValueError(f"max_slots must be >= 1 or None, got {self.max_slots}")
         self.rng = np.random.default_rng(np.random.SeedSequence([int(self.seed), 11]))
         self.roles = np.zeros(self.n_envs, dtype=np.int64)
         if not self.sequential:
@@ -110,7 +115,10 @@ class MatchedPairs:
     @property
     def n_slots(self) -> int:
         """Pairs scored per matched reset (one at a time when sequential)."""
-        return 1 if self.sequential else self.n_envs // 2
+        if self.sequential:
+            return 1
+        slots = self.n_envs // 2
+        return slots if self.max_slots is None else min(slots, self.max_slots)
 
     @property
     def reset_pending(self) -> bool:

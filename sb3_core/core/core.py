@@ -103,6 +103,11 @@ class CORE(RiskAwareOnPolicyAlgorithm):
     :param gate_env_kwargs: separate mode: keyword arguments of ``gym.make`` when ``gate_env`` is an id
     :param gate_horizon: score only the first ``gate_horizon`` steps of each paired episode (separate mode: cap
         the gate episodes); None: whole episodes
+    :param gate_pair_slots: paired mode: the most pairs that run scored episodes at once (None: every pair of envs,
+        ``n_envs // 2``). The envs past the slots always act with the working actor. While pairs run, the other
+        envs' steps are the working actor's only on-policy data: with as many pairs as envs / 2 and episodes longer
+        than a rollout (CartPoleNoVel: 500 steps, rollouts of 32), every step of a window was acted by the
+        incumbent or the frozen candidate
     :param gate_common_noise: paired mode: the two sides of a pair share their action noise (common random
         numbers: a smaller variance of the paired deltas, but the two episodes of a pair are near-duplicates as
         training data); False draws each side's noise independently (the reset seeds stay matched)
@@ -182,6 +187,7 @@ class CORE(RiskAwareOnPolicyAlgorithm):
         gate_env: str | Callable[[], gym.Env] | None = None,
         gate_env_kwargs: dict[str, Any] | None = None,
         gate_horizon: int | None = None,
+        gate_pair_slots: int | None = None,
         gate_common_noise: bool = True,
         train_on_incumbent: bool = True,
         gate_every: int = 1,
@@ -214,6 +220,8 @@ class CORE(RiskAwareOnPolicyAlgorithm):
         if gate_horizon is not None:
             _require_int("gate_horizon", gate_horizon, 1)
         _require_int("gate_every", gate_every, 1)
+        if gate_pair_slots is not None:
+            _require_int("gate_pair_slots", gate_pair_slots, 1)
         _require(gate_mode in GATE_MODES, f"gate_mode must be one of {GATE_MODES}, got {gate_mode!r}")
         _require(
             gate_mode != "paired" or self.gate_profile.n_seeds >= 2,
@@ -253,6 +261,7 @@ class CORE(RiskAwareOnPolicyAlgorithm):
         self.gate_env = gate_env
         self.gate_env_kwargs = dict(gate_env_kwargs or {})
         self.gate_horizon = gate_horizon
+        self.gate_pair_slots = gate_pair_slots
         self.gate_common_noise = gate_common_noise
         self.train_on_incumbent = train_on_incumbent
         self.gate_every = gate_every
@@ -403,7 +412,12 @@ class CORE(RiskAwareOnPolicyAlgorithm):
         if self._pairs is None or self._pairs.n_envs != n_envs:
             seed = 0 if self.seed is None else int(self.seed)
             self._pairs = MatchedPairs(
-                n_envs, self.n_steps, horizon=self.gate_horizon, seed=seed, quota=self.gate_profile.n_seeds
+                n_envs,
+                self.n_steps,
+                horizon=self.gate_horizon,
+                seed=seed,
+                quota=self.gate_profile.n_seeds,
+                max_slots=getattr(self, "gate_pair_slots", None),  # None in models saved before it existed
             )
         return self._pairs
 
