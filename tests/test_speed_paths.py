@@ -79,3 +79,58 @@ def test_a_fresh_candidate_shares_the_working_actors_pass(monkeypatch) -> None:
     assert shared_counts == separate_counts and sum(shared_counts.values()) >= 1
     for a, b in zip(shared_params, separate_params, strict=True):
         assert th.equal(a, b)
+
+
+@pytest.mark.parametrize("use_sde", [False, True])
+def test_unchecked_distributions_learn_what_the_checked_ones_learn(monkeypatch, use_sde) -> None:
+    """Torch's argument checks only check: without them (the policy's default) a run is bit-identical, and the
+    global default is left as it was."""
+    from stable_baselines3.common.policies import ActorCriticPolicy
+
+    from sb3_core.common.policies import RecurrentEnsemblePolicy
+
+    def run() -> list[th.Tensor]:
+        model = CORE(
+            "MlpLstmPolicy",
+            make_vec_env("Pendulum-v1", n_envs=4, seed=0),
+            use_sde=use_sde,
+            gate_kwargs=dict(n_seeds=2),
+            **SMALL,
+        )
+        model.learn(64 * 4 * 4)
+        return _actor_critic_parameters(model)
+
+    unchecked = run()
+    assert th.distributions.Distribution._validate_args is True
+    monkeypatch.setattr(
+        RecurrentEnsemblePolicy, "_get_action_dist_from_latent", ActorCriticPolicy._get_action_dist_from_latent
+    )
+    checked = run()
+    for a, b in zip(unchecked, checked, strict=True):
+        assert th.equal(a, b)
+
+
+def test_the_one_step_encoder_matches_the_sequence_kernel_across_episode_starts() -> None:
+    """The one-step path skips the state reset on steps that start no episode: step by step it still gives what
+    the fused sequence kernel gives on each episode, for both cell types and two layers."""
+    from sb3_core.common.recurrent import RecurrentEncoder
+
+    th.manual_seed(0)
+    for rnn_type in ("lstm", "gru"):
+        encoder = RecurrentEncoder(3, 5, n_layers=2, rnn_type=rnn_type)
+        x = th.randn(6, 2, 3)  # (time, batch, features)
+        starts = th.zeros(6, 2)
+        starts[0] = 1.0
+        starts[3, 1] = 1.0  # env 1 starts a new episode at step 3
+        state = encoder.initial_state(2)
+        steps = []
+        with th.no_grad():
+            for t in range(6):
+                out, state = encoder.step(x[t], state, starts[t])
+                steps.append(out)
+            outputs = th.stack(steps)
+            for env, (begin, end) in ((0, (0, 6)), (1, (0, 3)), (1, (3, 6))):
+                seq = x[begin:end, env].unsqueeze(0)
+                mask = th.ones(1, end - begin, dtype=th.bool)
+                expected = encoder.forward_sequences(seq[0], encoder.initial_state(1), mask)
+                assert th.allclose(outputs[begin:end, env], expected, atol=1e-6)

@@ -7,6 +7,8 @@ The gate of CORE commits or rolls back the actor alone; the critic keeps learnin
 
 from __future__ import annotations
 
+from collections.abc import Iterator
+from contextlib import contextmanager
 from copy import deepcopy
 from typing import Any, ClassVar
 
@@ -288,6 +290,16 @@ class RecurrentEnsemblePolicy(ActorCriticPolicy):
             latent, state = self.actor_encoder.step(latent, state, episode_starts)
         return self._get_action_dist_from_latent(self.mlp_extractor.forward_actor(latent)), state
 
+    def _get_action_dist_from_latent(self, latent_pi: th.Tensor) -> Distribution:
+        """SB3's action distribution without torch's argument checks (see :func:`unchecked_distributions`)."""
+        with unchecked_distributions():
+            distribution = super()._get_action_dist_from_latent(latent_pi)
+        # What validate_args=False at construction sets: log_prob reads it per instance
+        torch_distribution = distribution.distribution
+        if isinstance(torch_distribution, th.distributions.Distribution):
+            torch_distribution._validate_args = False
+        return distribution
+
     def actor_actions_step(
         self,
         obs: th.Tensor | dict[str, th.Tensor],
@@ -431,6 +443,24 @@ class RecurrentEnsemblePolicy(ActorCriticPolicy):
             actions = actions.squeeze(axis=0)
         out_state = None if self.actor_encoder is None else tuple(s.cpu().numpy() for s in new_state)
         return actions, out_state
+
+
+@contextmanager
+def unchecked_distributions() -> Iterator[None]:
+    """Build torch distributions without their argument checks (``validate_args``), restoring the default after.
+
+    The checks test the parameters at construction (and, unless the instance turns them off, every sample passed
+    to ``log_prob``): in a rollout step they cost more than the action head itself, and they compute nothing the
+    update reads (the same values come out).
+    A non-finite mean then reaches the update's finite-loss guard as a NaN loss, which rolls the update back,
+    instead of a ValueError that ends training.
+    """
+    previous = th.distributions.Distribution._validate_args
+    th.distributions.Distribution.set_default_validate_args(False)
+    try:
+        yield
+    finally:
+        th.distributions.Distribution.set_default_validate_args(previous)
 
 
 def fused_adam_kwargs(optimizer_class: type[th.optim.Optimizer], optimizer_kwargs: dict[str, Any]) -> dict[str, Any]:

@@ -112,7 +112,9 @@ class RecurrentEncoder(nn.Module):
         :param episode_starts: (batch,) 1.0 where a new episode starts (the state is reset first)
         :return: output (batch, hidden) and the new state
         """
-        state = reset_state(state, episode_starts)
+        if bool(episode_starts.any()):
+            # Most steps start no episode: the reset (a product with 1) would return the same state
+            state = reset_state(state, episode_starts)
         x = features
         hs, cs = [], []
         for layer in range(self.n_layers):
@@ -130,10 +132,13 @@ class RecurrentEncoder(nn.Module):
                 h = th.gru_cell(x, state[0][layer], *weights)
             hs.append(h)
             x = h
-            if self.rnn.dropout > 0 and self.training and layer < self.n_layers - 1:
+            if layer < self.n_layers - 1 and self.training and self.rnn.dropout > 0:
                 # As nn.LSTM / nn.GRU: dropout on the input of the next layer, not on the stored state
                 x = nn.functional.dropout(h, self.rnn.dropout, training=True)
-        new_state = (th.stack(hs), th.stack(cs)) if self.rnn_type == "lstm" else (th.stack(hs),)
+        if self.n_layers == 1:
+            new_state = (hs[0].unsqueeze(0), cs[0].unsqueeze(0)) if self.rnn_type == "lstm" else (hs[0].unsqueeze(0),)
+        else:
+            new_state = (th.stack(hs), th.stack(cs)) if self.rnn_type == "lstm" else (th.stack(hs),)
         return x, new_state
 
     def forward_sequences(self, features: th.Tensor, state: RNNState, sequence_mask: th.Tensor) -> th.Tensor:
