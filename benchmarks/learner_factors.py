@@ -16,6 +16,7 @@ from concurrent.futures import ProcessPoolExecutor, as_completed
 from typing import Any
 
 from learner_parity import LANES, VARIANTS, cached_run, run_one, summary
+from rl_zoo3.utils import linear_schedule
 
 #: factor name -> (base method, CORE kwargs on top of the zoo's settings)
 FACTORS: dict[str, tuple[str, dict[str, Any]]] = {
@@ -55,6 +56,10 @@ FACTORS: dict[str, tuple[str, dict[str, Any]]] = {
     # ... without its trust region (epsilon 10: the backtracking never binds), or with whole-rollout sequences
     "lane_no_trust_region": ("core_lane_no_gate", {"target_kl": 10.0}),
     "lane_chunk_rollout": ("core_lane_no_gate", {"chunk_len": "n_steps"}),
+    # A smaller learning rate without the gate: the gated runs' working actor learned better where rollbacks had
+    # shrunk its step (the pivot), on the shifted pendulum and CartPole
+    "lane_lr_0.6": ("core_lane_no_gate", {"learning_rate": 6e-4}),
+    "lr_0.6": ("core_no_gate", {"learning_rate": linear_schedule(6e-4)}),
     # The paired gate's truncation of the behaviour-to-proximal importance weights (1 by default)
     "gate_behaviour_weight_2": ("core", {"max_behaviour_weight": 2.0}),
     "gate_behaviour_weight_inf": ("core", {"max_behaviour_weight": 1e9}),
@@ -76,6 +81,13 @@ FACTORS: dict[str, tuple[str, dict[str, Any]]] = {
     "gate_sde_kl_0.2_skip_incumbent": (
         "core",
         {"use_sde": True, "sde_sample_freq": 4, "target_kl": 0.2, "train_on_incumbent": False},
+    ),
+    # ... without the rollback's pivot (learning rate and epsilon shrink on rollback, relax on promotion): with gSDE
+    # the working actor learned worse the more often candidates were promoted, whether or not the incumbent's steps
+    # trained it
+    "gate_sde_kl_0.2_skip_incumbent_no_pivot": (
+        "core",
+        {"use_sde": True, "sde_sample_freq": 4, "target_kl": 0.2, "train_on_incumbent": False, "pivot_factor": 1.0},
     ),
     "lane_sde_no_trust_region": ("core_lane_no_gate", {"use_sde": True, "sde_sample_freq": 4, "target_kl": 10.0}),
     "gate_sde_no_trust_region": ("core", {"use_sde": True, "sde_sample_freq": 4, "target_kl": 10.0}),
