@@ -7,7 +7,7 @@ the mean paired delta and its standard error, the incumbent's and the candidate'
 the pivot scale. The JSON lines stay in ``--log``.
 
     python benchmarks/gate_timeline.py --lane PendulumNoVel --variant nominal --factor gate_promote_unless_worse \
-        --seed 4 --log /tmp/gate.jsonl
+        --seed 4 --log gate.jsonl
 """
 
 from __future__ import annotations
