@@ -81,6 +81,8 @@ def _settings(entry: dict[str, Any]) -> tuple[dict[str, Any], dict[str, Any]]:
 CORE_LANE_KEYS = ("chunk_len", "target_kl")
 #: ... and the ones the gated arms (and their no-gate partner, core_lane_no_gate) take as well
 GATE_LANE_KEYS = ("use_sde", "sde_sample_freq", "gate_mode", "gate_profile", "gate_kwargs", "gate_horizon")
+#: ... of which these configure the gate alone
+GATE_ONLY_KEYS = ("gate_mode", "gate_profile", "gate_kwargs", "gate_horizon")
 
 
 def core_lane_settings(lane: str, keys: tuple[str, ...] = CORE_LANE_KEYS, variant: str = "nominal") -> dict[str, Any]:
@@ -155,13 +157,21 @@ def cached_run(
     with open(path) as fh:
         record = json.load(fh)
     _, kwargs, _ = run_kwargs(lane, variant, method, overrides)
-    planned = {k: repr(v) for k, v in kwargs.items()}
-    stored = record.get("settings", {})
+    planned = _compared({k: repr(v) for k, v in kwargs.items()})
+    stored = _compared(record.get("settings", {}))
     if stored != planned:
         changed = sorted(k for k in planned.keys() | stored.keys() if planned.get(k) != stored.get(k))
         print(f"{os.path.basename(path)}: trained with other settings ({', '.join(changed)}), not reused")
         return None
     return record
+
+
+def _compared(settings: dict[str, str]) -> dict[str, str]:
+    """A run's recorded settings as two runs are compared: without the gate, the gate's own settings do nothing
+    (the no-gate partner of a gated lane takes the lane's entry, gate settings included)."""
+    if settings.get("gate") != repr(False):
+        return settings
+    return {k: v for k, v in settings.items() if k not in GATE_ONLY_KEYS}
 
 
 def run_one(

@@ -37,7 +37,12 @@ sb3_core/PendulumNoVel-v0: &pendulum
   uncertainty_coef: 0.05
   gate_mode: 'paired'
   gate_profile: 'default'
-  gate_kwargs: {n_seeds: 4, threshold_rule: anchored, z_yellow: 1.0, z_green: 0.0}
+  # Promote unless the candidate is credibly worse (no monitor band): most candidates here are better than their
+  # incumbent, and promoting only at 0 SE and above kept the committed policy behind. Nominal, 10 seeds,
+  # -184.3 / -318.3 / -216.4 against -219.2 / -447.7 / -287.3 with z_green 0; moderate shift, 5 seeds,
+  # -493.5 / -680.6 / -619.5 against -544.8 / -818.5 / -722.6 (benchmarks/learner_factors.py
+  # gate_promote_unless_worse). On CartPole, where many candidates are worse, the same rule cost: z_green stays 0 there
+  gate_kwargs: {n_seeds: 4, threshold_rule: anchored, z_yellow: 1.0, z_green: -1.0}
   policy_kwargs: "dict(ortho_init=False, activation_fn=nn.ReLU, lstm_hidden_size=64, net_arch=dict(pi=[64], vf=[64]))"
 # Under the shifts, the zoo's gSDE with a wider trust region than CORE's default 0.05: gSDE's per-state scale moves
 # with the actor's features, ten epochs reach a mean KL of 0.1-0.5, and 0.05 cut nearly every update to 1/2-1/8 of

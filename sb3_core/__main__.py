@@ -29,7 +29,7 @@ def _format_row(row: dict) -> str:
 
 
 #: The shifted pendulum lanes' entry of hyperparams/core.yml (RL-Zoo's tuned ppo_lstm settings of PendulumNoVel with
-#: gSDE, CORE's chunk length and trust region), the demo's settings; a test keeps the two in step
+#: gSDE, CORE's chunk length, trust region and promote rule), the demo's settings; a test keeps the two in step
 PENDULUM_LANE: dict[str, Any] = dict(
     n_steps=1024,
     batch_size=128,
@@ -43,6 +43,7 @@ PENDULUM_LANE: dict[str, Any] = dict(
     sde_sample_freq=4,
     target_kl=0.2,
     chunk_len=32,
+    gate_kwargs=dict(n_seeds=4, threshold_rule="anchored", z_yellow=1.0, z_green=-1.0),
 )
 
 
