@@ -29,7 +29,7 @@ from concurrent.futures import ProcessPoolExecutor, as_completed
 from typing import Any
 
 import numpy as np
-from learner_parity import LANES, VARIANTS, _settings, method_kwargs, zoo_entry
+from learner_parity import LANES, VARIANTS, build_run
 
 
 def audit_one(
@@ -39,20 +39,9 @@ def audit_one(
 
     th.set_num_threads(1)
     warnings.filterwarnings("ignore")
-    from stable_baselines3.common.env_util import make_vec_env
-    from stable_baselines3.common.vec_env import VecNormalize
-
-    import sb3_core.envs  # noqa: F401
     from sb3_core import CORE, GateCallback, matched_evaluate
     from sb3_core.common.gate import two_sided_penalty
-    from sb3_core.envs.registration import fast_lane_id
 
-    env_id = fast_lane_id(lane, VARIANTS[variant])
-    zoo, base = _settings(zoo_entry(lane))
-    kwargs, _ = method_kwargs("core", base, lane, variant)
-    env = make_vec_env(env_id, n_envs=int(zoo["n_envs"]), seed=seed)
-    if zoo.get("normalize"):
-        env = VecNormalize(env, gamma=float(kwargs.get("gamma", 0.99)))
     kept: list[dict[str, Any]] = []
 
     class Audited(CORE):
@@ -68,7 +57,7 @@ def audit_one(
             kept.append({"record": record.to_dict()})
             return True
 
-    model = Audited(zoo["policy"], env, seed=seed, device="cpu", **kwargs)
+    env_id, _, model, zoo, _, _ = build_run(lane, variant, "core", seed, algo=Audited)
     model.learn(int(budget or zoo["n_timesteps"]), callback=Keep())
     decisions = [k for k in kept if "states" in k and k["record"]["reason"] == "gate"]
     rng = np.random.default_rng(seed)

@@ -19,7 +19,7 @@ import warnings
 from typing import Any
 
 from learner_factors import FACTORS
-from learner_parity import LANES, VARIANTS, run_kwargs
+from learner_parity import LANES, VARIANTS, build_run
 
 
 def timeline(lane: str, variant: str, method: str, overrides: dict[str, Any], seed: int, log: str) -> None:
@@ -27,19 +27,10 @@ def timeline(lane: str, variant: str, method: str, overrides: dict[str, Any], se
 
     th.set_num_threads(1)
     warnings.filterwarnings("ignore")
-    from stable_baselines3.common.env_util import make_vec_env
-    from stable_baselines3.common.vec_env import VecNormalize
+    from sb3_core import GateLogCallback
 
-    import sb3_core.envs  # noqa: F401  (registers the lanes)
-    from sb3_core import CORE, GateLogCallback
-    from sb3_core.envs.registration import fast_lane_id
-
-    zoo, kwargs, _ = run_kwargs(lane, variant, method, overrides)
-    env = make_vec_env(fast_lane_id(lane, VARIANTS[variant]), n_envs=int(zoo["n_envs"]), seed=seed)
-    if zoo.get("normalize"):
-        env = VecNormalize(env, gamma=float(kwargs.get("gamma", 0.99)))
-    model = CORE(zoo["policy"], env, seed=seed, device="cpu", **kwargs)
-    model.learn(int(zoo["n_timesteps"]), callback=GateLogCallback(log))
+    run = build_run(lane, variant, method, seed, overrides)
+    run.model.learn(int(run.zoo["n_timesteps"]), callback=GateLogCallback(log))
 
 
 def _number(value: Any) -> float:

@@ -27,7 +27,7 @@ import os
 import time
 import warnings
 from concurrent.futures import ProcessPoolExecutor, as_completed
-from typing import Any
+from typing import Any, NamedTuple
 
 import numpy as np
 
@@ -174,6 +174,45 @@ def _compared(settings: dict[str, str]) -> dict[str, str]:
     return {k: v for k, v in settings.items() if k not in GATE_ONLY_KEYS}
 
 
+class LaneRun(NamedTuple):
+    """A model built on a lane at the zoo's settings, ready to learn (see :func:`build_run`)."""
+
+    env_id: str
+    env: Any  # the VecEnv, VecNormalize-wrapped where the zoo's entry normalises
+    model: Any
+    zoo: dict[str, Any]  # the zoo's keys of the entry (n_envs, n_timesteps, normalize, policy)
+    kwargs: dict[str, Any]  # the constructor kwargs the model got
+    dropped: list[str]  # the zoo settings the method does not take
+
+
+def build_run(
+    lane: str,
+    variant: str,
+    method: str,
+    seed: int,
+    overrides: dict[str, Any] | None = None,
+    algo: type | None = None,
+) -> LaneRun:
+    """The lane's VecEnv and the model of ``method`` on it (``algo``: another class to build, a CORE subclass)."""
+    from sb3_contrib import RecurrentPPO
+    from stable_baselines3.common.env_util import make_vec_env
+    from stable_baselines3.common.vec_env import VecNormalize
+
+    import sb3_core.envs  # noqa: F401  (registers the lanes)
+    from sb3_core import CORE
+    from sb3_core.envs.registration import fast_lane_id
+
+    env_id = fast_lane_id(lane, VARIANTS[variant])
+    zoo, kwargs, dropped = run_kwargs(lane, variant, method, overrides)
+    env = make_vec_env(env_id, n_envs=int(zoo["n_envs"]), seed=seed)
+    if zoo.get("normalize"):
+        env = VecNormalize(env, gamma=float(kwargs.get("gamma", 0.99)))
+    if algo is None:
+        algo = RecurrentPPO if method.startswith("recurrent_ppo") else CORE
+    model = algo(zoo["policy"], env, seed=seed, device="cpu", **kwargs)
+    return LaneRun(env_id, env, model, zoo, kwargs, dropped)
+
+
 def run_one(
     lane: str,
     variant: str,
@@ -190,22 +229,12 @@ def run_one(
 
     th.set_num_threads(1)
     warnings.filterwarnings("ignore")
-    from sb3_contrib import RecurrentPPO
-    from stable_baselines3.common.env_util import make_vec_env
     from stable_baselines3.common.vec_env import VecNormalize
 
-    import sb3_core.envs  # noqa: F401  (registers the lanes)
-    from sb3_core import CORE, matched_evaluate
-    from sb3_core.envs.registration import fast_lane_id
+    from sb3_core import matched_evaluate
 
-    env_id = fast_lane_id(lane, VARIANTS[variant])
-    zoo, kwargs, dropped = run_kwargs(lane, variant, method, overrides)
+    env_id, env, model, zoo, kwargs, dropped = build_run(lane, variant, method, seed, overrides)
     label = label or method
-    env = make_vec_env(env_id, n_envs=int(zoo["n_envs"]), seed=seed)
-    if zoo.get("normalize"):
-        env = VecNormalize(env, gamma=float(kwargs.get("gamma", 0.99)))
-    algo = RecurrentPPO if method.startswith("recurrent_ppo") else CORE
-    model = algo(zoo["policy"], env, seed=seed, device="cpu", **kwargs)
     budget = int(budget or zoo["n_timesteps"])
     start = time.perf_counter()
     model.learn(budget)

@@ -236,12 +236,20 @@ def test_without_common_noise_pairs_share_only_their_reset() -> None:
     assert MatchedPairs.noise_seed(7, stream=1) != MatchedPairs.noise_seed(7)
 
 
+def _pendulum_pairs(n_steps: int, rollouts: int, **kwargs) -> tuple[CORE, Recorder]:
+    """CORE's paired gate on four Pendulum-v1 envs, two pairs a decision, trained for ``rollouts`` rollouts."""
+    recorder = Recorder()
+    env = make_vec_env("Pendulum-v1", n_envs=4, seed=0)
+    settings = {**SMALL, "n_steps": n_steps, "chunk_len": 16}
+    model = CORE("MlpLstmPolicy", env, **settings, gate_kwargs=dict(n_seeds=2), **kwargs)
+    model.learn(n_steps * 4 * rollouts, callback=recorder)
+    return model, recorder
+
+
 def test_once_the_quota_is_met_pair_members_part_ways() -> None:
     # Two pairs a decision, two slots: after the first 200-step window all envs restart with seeds of their own,
     # so the twins (reset with one seed, whose next unseeded resets would repeat each other) no longer start alike
-    env = make_vec_env("Pendulum-v1", n_envs=4, seed=0)
-    model = CORE("MlpLstmPolicy", env, **{**SMALL, "n_steps": 400, "chunk_len": 16}, gate_kwargs=dict(n_seeds=2))
-    model.learn(3200)  # the second rollout is the first paired one
+    model, _ = _pendulum_pairs(400, 2)  # the second rollout is the first paired one
     obs = model.rollout_buffer.observations
     np.testing.assert_array_equal(obs[0, 0], obs[0, 1])
     assert not np.array_equal(obs[200, 0], obs[200, 1])
@@ -250,11 +258,7 @@ def test_once_the_quota_is_met_pair_members_part_ways() -> None:
 def test_gate_pair_slots_keeps_the_other_envs_on_the_working_actor() -> None:
     # One slot of four envs: envs 2 and 3 never run a scored episode (seeds of their own, the working actor's
     # noise), and a decision on two pairs takes two windows of the one slot
-    recorder = Recorder()
-    env = make_vec_env("Pendulum-v1", n_envs=4, seed=0)
-    kwargs = {**SMALL, "n_steps": 400, "chunk_len": 16}
-    model = CORE("MlpLstmPolicy", env, **kwargs, gate_kwargs=dict(n_seeds=2), gate_pair_slots=1)
-    model.learn(400 * 4 * 3, callback=recorder)
+    model, recorder = _pendulum_pairs(400, 3, gate_pair_slots=1)
     assert model._pairs is not None and model._pairs.n_slots == 1
     assert recorder.records and all(r.n_pairs == 2 for r in recorder.records)
     obs = model.rollout_buffer.observations
@@ -267,11 +271,7 @@ def test_gate_pair_slots_keeps_the_other_envs_on_the_working_actor() -> None:
 def test_gate_every_spaces_the_candidates_and_their_pairs() -> None:
     # gate_every=3: after a decision the working actor takes three updates alone (rollouts without pairs, no
     # matched reset) before it becomes the next candidate; the candidate's predicted gain sums those updates
-    recorder = Recorder()
-    env = make_vec_env("Pendulum-v1", n_envs=4, seed=0)
-    kwargs = {**SMALL, "n_steps": 224, "chunk_len": 16}
-    model = CORE("MlpLstmPolicy", env, **kwargs, gate_kwargs=dict(n_seeds=2), gate_every=3)
-    model.learn(224 * 4 * 14, callback=recorder)
+    model, recorder = _pendulum_pairs(224, 14, gate_every=3)
     iterations = [r.iteration for r in recorder.records]
     assert len(iterations) >= 2
     # The update of a deciding iteration is the first of the three: decisions are gate_every iterations apart

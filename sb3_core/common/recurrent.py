@@ -135,10 +135,7 @@ class RecurrentEncoder(nn.Module):
             if layer < self.n_layers - 1 and self.training and self.rnn.dropout > 0:
                 # As nn.LSTM / nn.GRU: dropout on the input of the next layer, not on the stored state
                 x = nn.functional.dropout(h, self.rnn.dropout, training=True)
-        if self.n_layers == 1:
-            new_state = (hs[0].unsqueeze(0), cs[0].unsqueeze(0)) if self.rnn_type == "lstm" else (hs[0].unsqueeze(0),)
-        else:
-            new_state = (th.stack(hs), th.stack(cs)) if self.rnn_type == "lstm" else (th.stack(hs),)
+        new_state = (th.stack(hs), th.stack(cs)) if self.rnn_type == "lstm" else (th.stack(hs),)
         return x, new_state
 
     def forward_sequences(self, features: th.Tensor, state: RNNState, sequence_mask: th.Tensor) -> th.Tensor:
