@@ -241,9 +241,85 @@ def _pendulum_pairs(n_steps: int, rollouts: int, **kwargs) -> tuple[CORE, Record
     recorder = Recorder()
     env = make_vec_env("Pendulum-v1", n_envs=4, seed=0)
     settings = {**SMALL, "n_steps": n_steps, "chunk_len": 16}
-    model = CORE("MlpLstmPolicy", env, **settings, gate_kwargs=dict(n_seeds=2), **kwargs)
+    gate_kwargs = {"n_seeds": 2, **kwargs.pop("gate_kwargs", {})}
+    model = CORE("MlpLstmPolicy", env, **settings, gate_kwargs=gate_kwargs, **kwargs)
     model.learn(n_steps * 4 * rollouts, callback=recorder)
     return model, recorder
+
+
+#: Anchored thresholds that settle every decision with evidence: promote at any score, or roll back at any score
+ALWAYS_PROMOTE = dict(threshold_rule="anchored", z_yellow=1e6, z_green=-1e6)
+ALWAYS_ROLLBACK = dict(threshold_rule="anchored", z_yellow=-1e6, z_green=1e6)
+
+
+def _spy_final_decision(monkeypatch: pytest.MonkeyPatch) -> dict[str, object]:
+    """Record the model's state as the final decision starts."""
+    seen: dict[str, object] = {}
+    original = CORE._final_decision
+
+    def spy(self: CORE) -> None:
+        assert self._incumbent is not None
+        seen["working"] = [p.detach().clone() for p in self.policy.actor_parameters()]
+        seen["incumbent"] = [p.clone() for p in self._incumbent.params]
+        seen["critic"] = self.critic_state()
+        vec_normalize = self.get_vec_normalize_env()
+        if vec_normalize is not None:
+            seen["obs_mean"] = vec_normalize.obs_rms.mean.copy()
+        original(self)
+
+    monkeypatch.setattr(CORE, "_final_decision", spy)
+    return seen
+
+
+def _same(a: list[th.Tensor], b: list[th.Tensor]) -> bool:
+    return len(a) == len(b) and all(th.equal(x, y) for x, y in zip(a, b, strict=True))
+
+
+def test_final_decision_judges_the_last_update_on_pairs_of_its_own(monkeypatch: pytest.MonkeyPatch) -> None:
+    # Two rollouts of 256 steps on four 200-step envs: the candidate of update 1 is judged in rollout 2 (one
+    # window of two slots), update 2 is judged after it on pairs of its own: one window, 200 steps x 4 envs
+    seen = _spy_final_decision(monkeypatch)
+    model, recorder = _pendulum_pairs(256, 2, gate_final_decision=True, gate_kwargs=ALWAYS_PROMOTE)
+    assert [(r.decision, r.final, r.gate_env_steps) for r in recorder.records] == [
+        ("promote", False, 0),
+        ("promote", True, 800),
+    ]
+    final = recorder.records[-1]
+    assert final.n_pairs == 2 and final.timesteps == 2 * 256 * 4 + 800 == model.num_timesteps
+    assert model.total_gate_env_steps == 800 and final.train_env_steps == 2 * 256 * 4
+    # Promoted: the model ends on the last update itself, and nothing of the gate's steps trained the critic
+    assert _same(list(model.policy.actor_parameters()), seen["working"])  # type: ignore[arg-type]
+    critic = model.critic_state()
+    assert _same(critic["params"], seen["critic"]["params"])  # type: ignore[index]
+    # The next learn() starts on a fresh candidate: its first rollout runs no pairs
+    assert model._candidate is None and model._pairs is not None and model._pairs.n_complete == 0
+
+
+def test_final_rollback_leaves_the_committed_policy_bit_identical(monkeypatch: pytest.MonkeyPatch) -> None:
+    seen = _spy_final_decision(monkeypatch)
+    recorder = Recorder()
+    env = VecNormalize(make_vec_env("Pendulum-v1", n_envs=4, seed=0))
+    settings = {**SMALL, "n_steps": 256, "chunk_len": 16}
+    model = CORE(
+        "MlpLstmPolicy",
+        env,
+        **settings,
+        gate_final_decision=True,
+        gate_kwargs=dict(n_seeds=2, **ALWAYS_ROLLBACK),
+    )
+    model.learn(2 * 256 * 4, callback=recorder)
+    assert [(r.decision, r.final) for r in recorder.records] == [("rollback", False), ("rollback", True)]
+    assert _same(list(model.policy.actor_parameters()), seen["incumbent"])  # type: ignore[arg-type]
+    # The working actor (rollback_mode "keep") learns on in the next learn(); VecNormalize did not move
+    assert model._working is not None and _same(model._working.params, seen["working"])  # type: ignore[arg-type]
+    np.testing.assert_array_equal(env.obs_rms.mean, seen["obs_mean"])  # type: ignore[arg-type]
+    assert env.training
+
+
+def test_without_final_decision_the_last_update_stays_unjudged() -> None:
+    model, recorder = _pendulum_pairs(256, 2, gate_kwargs=ALWAYS_PROMOTE)
+    assert [r.final for r in recorder.records] == [False]
+    assert model.num_timesteps == 2 * 256 * 4 and model.total_gate_env_steps == 0
 
 
 def test_once_the_quota_is_met_pair_members_part_ways() -> None:

@@ -47,6 +47,7 @@ class GateRecord:
     seeds: list[int] = field(default_factory=list)
     mode: str = "paired"  # where the pairs came from: "paired" (training rollouts) or "separate" (gate episodes)
     unmatched_pairs: int = 0  # pairs whose first observations differed (an env that ignores its reset seed)
+    final: bool = False  # the decision on the last update of learn(), on pairs run for the gate alone
 
     def to_dict(self) -> dict[str, Any]:
         """JSON-safe: non-finite floats become None."""

@@ -14,7 +14,7 @@ from sb3_contrib.common.recurrent.type_aliases import RNNStates
 from stable_baselines3.common.callbacks import BaseCallback, CallbackList
 from stable_baselines3.common.distributions import Distribution
 from stable_baselines3.common.type_aliases import GymEnv, MaybeCallback, Schedule
-from stable_baselines3.common.utils import FloatSchedule
+from stable_baselines3.common.utils import FloatSchedule, obs_as_tensor
 from stable_baselines3.common.vec_env import VecEnv
 
 from sb3_core.common import gate as gate_math
@@ -26,6 +26,7 @@ from sb3_core.common.base import (
     _require,
     _require_int,
 )
+from sb3_core.common.ensemble_math import ensemble_variance
 from sb3_core.common.matched import (
     MatchedEnvPool,
     MatchedEpisodes,
@@ -108,6 +109,10 @@ class CORE(RiskAwareOnPolicyAlgorithm):
         envs' steps are the working actor's only on-policy data: with as many pairs as envs / 2 and episodes longer
         than a rollout (CartPoleNoVel: 500 steps, rollouts of 32), every step of a window was acted by the
         incumbent or the frozen candidate
+    :param gate_final_decision: paired mode: after the last update of ``learn()``, judge it on extra pairs run in
+        the training envs for the gate alone (counted in ``gate_env_steps`` and in ``num_timesteps``; frozen
+        VecNormalize statistics; nothing of them trains). Without it the committed policy ends at least one update
+        behind the working actor, since the update after the last rollout is never judged
     :param gate_common_noise: paired mode: the two sides of a pair share their action noise (common random
         numbers: a smaller variance of the paired deltas, but the two episodes of a pair are near-duplicates as
         training data); False draws each side's noise independently (the reset seeds stay matched)
@@ -188,6 +193,7 @@ class CORE(RiskAwareOnPolicyAlgorithm):
         gate_env_kwargs: dict[str, Any] | None = None,
         gate_horizon: int | None = None,
         gate_pair_slots: int | None = None,
+        gate_final_decision: bool = False,
         gate_common_noise: bool = True,
         train_on_incumbent: bool = True,
         gate_every: int = 1,
@@ -262,6 +268,7 @@ class CORE(RiskAwareOnPolicyAlgorithm):
         self.gate_env_kwargs = dict(gate_env_kwargs or {})
         self.gate_horizon = gate_horizon
         self.gate_pair_slots = gate_pair_slots
+        self.gate_final_decision = gate_final_decision
         self.gate_common_noise = gate_common_noise
         self.train_on_incumbent = train_on_incumbent
         self.gate_every = gate_every
@@ -361,6 +368,9 @@ class CORE(RiskAwareOnPolicyAlgorithm):
         self._rollout_step = 0
         self._sde_noise: th.Tensor | None = None
         self._candidate_is_working = False
+        # The final decision's pairs: steps acted for the gate alone (no buffer row), and each step's critic latent
+        self._scoring_only = False
+        self._step_critic_latent: th.Tensor | None = None
         self._gate_pool: MatchedEnvPool | None = None
         self._callback_root: BaseCallback | None = None
         self._stop_requested = False
@@ -385,6 +395,8 @@ class CORE(RiskAwareOnPolicyAlgorithm):
             "_callback_root",
             "_sde_noise",
             "_candidate_is_working",
+            "_scoring_only",
+            "_step_critic_latent",
         ]
 
     def _restore_committed_policy(self) -> None:
@@ -500,6 +512,7 @@ class CORE(RiskAwareOnPolicyAlgorithm):
         assert self._pairs is not None and self._noise_rngs is not None
         incumbent, candidate = self._acting
         latent, vf_state = self.policy.critic_step(obs, rnn_states.vf, episode_starts)
+        self._step_critic_latent = latent
         values = self.policy.value_from_latent(latent)
         roles = self._pairs.acting_roles()
         # The pair noise is drawn while some env runs a scored episode: every env then draws its pair's noise, used
@@ -549,7 +562,7 @@ class CORE(RiskAwareOnPolicyAlgorithm):
             log_probs = th.where(here, side_log_probs, log_probs)
             pi_state = tuple(th.where(here.view(1, -1, 1), new, old) for new, old in zip(state, pi_state, strict=True))
         assert actions is not None and log_probs is not None and pi_state is not None
-        if not self.train_on_incumbent:
+        if not self.train_on_incumbent and not self._scoring_only:
             # This step's row of the buffer (it is stored after the env step): the incumbent's side does not train
             # the actor
             self.rollout_buffer.actor_weights[self.rollout_buffer.pos] = roles != INCUMBENT
@@ -672,6 +685,9 @@ class CORE(RiskAwareOnPolicyAlgorithm):
                 self._candidate = self.actor_state()
                 self._candidate_gain = self._gain_since_candidate
                 self._gain_since_candidate = 0.0
+            if getattr(self, "gate_final_decision", False) and self.num_timesteps >= self._total_timesteps:
+                # The last iteration of learn(): this update has no next rollout to be judged in
+                self._final_decision()
         elif self.gate_iteration % self.gate_every == 0:
             self._separate_gate_decision(critic, step)
 
@@ -723,11 +739,17 @@ class CORE(RiskAwareOnPolicyAlgorithm):
 
         :return: whether a decision was taken (then a new candidate follows this iteration's update)
         """
-        assert self._pairs is not None and self._candidate is not None and self._incumbent is not None
+        assert self._pairs is not None
         self._pairs.add_uncertainty(self.rollout_buffer.uncertainty)
         self.logger.record("gate/pairs_complete", self._pairs.n_complete)
         if self._pairs.n_complete < self.gate_profile.n_seeds:
             return False
+        self._decide_on_pairs(critic.u_rollout)
+        return True
+
+    def _decide_on_pairs(self, u_rollout: float, gate_steps: int = 0, final: bool = False) -> None:
+        """Eqs. 6-9 on the candidate's complete pairs, and Algorithm 1's branch for the decision."""
+        assert self._pairs is not None and self._candidate is not None and self._incumbent is not None
         pairs = self._pairs.take()
         scale = self._score_scale_value()
         scores = gate_math.evaluate_gate(
@@ -763,17 +785,98 @@ class CORE(RiskAwareOnPolicyAlgorithm):
                 u_candidate=float(np.mean(pairs.candidate_uncertainty)),
                 u_incumbent=float(np.mean(pairs.incumbent_uncertainty)),
                 scale=scale,
-                u_rollout=critic.u_rollout,
+                u_rollout=u_rollout,
                 step=None,
                 surrogate_gain=self._candidate_gain * lengths / scale,
-                gate_steps=0,
+                gate_steps=gate_steps,
                 seeds=pairs.seeds,
                 unmatched=pairs.unmatched,
+                final=final,
             )
         )
         if pairs.unmatched:
             self.logger.record("gate/unmatched_pairs", pairs.unmatched)
-        return True
+
+    def _final_decision(self) -> None:
+        """``gate_final_decision``: judge the working actor, the last update, against theta_k on pairs run for
+        the gate alone; a candidate still collecting pairs gives way to it (the working actor is its later
+        version). Nothing of these steps trains, and VecNormalize's statistics stay as the last rollout left them.
+        """
+        assert self._incumbent is not None and self.env is not None
+        working = self.actor_state()
+        if all(th.equal(p, k) for p, k in zip(working.params, self._incumbent.params, strict=True)):
+            return  # no update since the last commit: nothing to judge
+        self._candidate_gain = (self._candidate_gain if self._candidate is not None else 0.0) + (
+            self._gain_since_candidate
+        )
+        self._gain_since_candidate = 0.0
+        self._candidate = working
+        pairs = self._matched_pairs(self.env.num_envs)
+        pairs.restart()
+        vec_normalize = self.get_vec_normalize_env()
+        was_training = vec_normalize.training if vec_normalize is not None else False
+        if vec_normalize is not None:
+            vec_normalize.training = False
+        self._scoring_only = True
+        try:
+            steps, u_mean = self._collect_final_pairs(self.env, pairs)
+        finally:
+            self._scoring_only = False
+            if vec_normalize is not None:
+                vec_normalize.training = was_training
+        self._account_gate_steps(steps)
+        if pairs.quota_met:
+            self._decide_on_pairs(u_mean, gate_steps=steps, final=True)
+        # Whatever was decided, the next learn() starts without a candidate (its first update makes one)
+        self._candidate = None
+        self._updates_to_candidate = self.gate_every - 1
+        pairs.restart()
+
+    def _collect_final_pairs(self, env: VecEnv, pairs: MatchedPairs) -> tuple[int, float]:
+        """Step the training envs, each pair with its side's actor, until the candidate has its quota of pairs.
+
+        :return: the env steps taken and their mean clamped ensemble variance (U of these steps)
+        """
+        self.policy.set_training_mode(False)
+        self._on_rollout_start(env)  # the matched reset of every pair slot
+        if self.use_sde:
+            self.policy.reset_noise(env.num_envs)
+        rnn_states = self._last_rnn_states
+        if rnn_states is None:
+            rnn_states = self.policy.initial_state(env.num_envs)
+        uncertainty = np.zeros((self.n_steps, env.num_envs), dtype=np.float32)
+        u_total, steps, pos = 0.0, 0, 0
+        while not pairs.quota_met:
+            if pos == self.n_steps:
+                # Past one rollout's worth of steps: account it as a rollout and go on
+                pairs.add_uncertainty(uncertainty)
+                uncertainty.fill(0.0)
+                pairs.begin_rollout()
+                pos = 0
+                if pairs.reset_pending:
+                    self._last_obs = self._matched_reset(env, pairs)
+                    self._last_episode_starts = np.ones(env.num_envs, dtype=bool)
+            with th.no_grad():
+                obs_tensor = obs_as_tensor(self._last_obs, self.device)  # type: ignore[arg-type]
+                starts = th.as_tensor(self._last_episode_starts, dtype=th.float32, device=self.device)
+                actions, _, _, new_states = self._act(obs_tensor, rnn_states, starts)
+                assert self._step_critic_latent is not None
+                u = ensemble_variance(self.policy.ensemble_q(self._step_critic_latent, actions), self.uncertainty_clip)
+            uncertainty[pos] = u.cpu().numpy()
+            u_total += float(u.sum())
+            clipped = actions.cpu().numpy()
+            if isinstance(self.action_space, gym.spaces.Box):
+                clipped = np.clip(clipped, self.action_space.low, self.action_space.high)
+            new_obs, rewards, dones, infos = self._step_env(env, clipped)
+            steps += env.num_envs
+            if self._check_env_output(new_obs, rewards, infos, pos):
+                break  # nonfinite_env="skip_update": no decision on a broken episode
+            new_obs = self._on_env_step(env, pos, new_obs, rewards, dones, new_states)
+            self._last_obs, self._last_episode_starts, rnn_states = new_obs, dones, new_states
+            pos += 1
+        pairs.add_uncertainty(uncertainty)
+        self._last_rnn_states = rnn_states
+        return steps, u_total / max(1, steps)
 
     def _decide(self, scores: gate_math.GateScores, deltas: np.ndarray, surrogate_gain: float) -> tuple[str, str]:
         """Eq. 7's decision on the pairs' scores, or, without evidence (every pair tied), the surrogate's: promote
@@ -970,6 +1073,7 @@ class CORE(RiskAwareOnPolicyAlgorithm):
         gate_steps: int = 0,
         seeds: list[int] | None = None,
         unmatched: int = 0,
+        final: bool = False,
     ) -> GateRecord:
         nan = float("nan")
         score_values: dict[str, Any] = {f: nan if scores is None else getattr(scores, f) for f in SCORE_FIELDS}
@@ -1002,6 +1106,7 @@ class CORE(RiskAwareOnPolicyAlgorithm):
             seeds=list(seeds or []),
             mode=self.gate_mode if self.gate else "no_gate",
             unmatched_pairs=unmatched,
+            final=final,
         )
 
     def _emit(self, record: GateRecord) -> None:
