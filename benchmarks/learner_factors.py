@@ -163,6 +163,8 @@ FACTORS: dict[str, tuple[str, dict[str, Any]]] = {
     # The last update judged on pairs of its own after the last rollout: without it the committed policy ends at
     # least one update behind the working actor (1,600 extra env steps on the pendulum lanes, 1.6%)
     "gate_final_decision": ("core", {"gate_final_decision": True}),
+    # ... and the lane's gate without it (the same run up to the last update; the last promoted candidate stays)
+    "gate_no_final_decision": ("core", {"gate_final_decision": False}),
     # Rollback only when the candidate is worse by more than 2 paired standard errors (1 in the lanes' profile):
     # with 4 pairs a decision, a candidate as good as its incumbent fell below -1 SE about one time in five
     "gate_rollback_2se_segment": (
