@@ -82,7 +82,7 @@ CORE_LANE_KEYS = ("chunk_len", "target_kl")
 #: ... and the ones the gated arms (and their no-gate partner, core_lane_no_gate) take as well
 GATE_LANE_KEYS = ("use_sde", "sde_sample_freq", "gate_mode", "gate_profile", "gate_kwargs", "gate_horizon")
 #: ... of which these configure the gate alone
-GATE_ONLY_KEYS = ("gate_mode", "gate_profile", "gate_kwargs", "gate_horizon")
+GATE_ONLY_KEYS = ("gate_mode", "gate_profile", "gate_kwargs", "gate_horizon", "gate_final_decision")
 
 
 def core_lane_settings(lane: str, keys: tuple[str, ...] = CORE_LANE_KEYS, variant: str = "nominal") -> dict[str, Any]:

@@ -6,8 +6,8 @@
 # Gate settings: gate, gate_mode ('paired': pairs of training envs, no extra steps | 'separate': extra gate
 # episodes), gate_profile ('default' | 'paper'), gate_kwargs (GateProfile fields, a YAML mapping such as
 # {n_seeds: 8, threshold_rule: adaptive, q: 0.9} or a "dict(...)" string like policy_kwargs; n_seeds is the
-# number of pairs per decision), gate_horizon, gate_pair_slots, monitor_mode, rollback_mode, no_evidence,
-# train_on_incumbent, blend_coef, pivot_*;
+# number of pairs per decision), gate_horizon, gate_pair_slots, gate_final_decision, monitor_mode, rollback_mode,
+# no_evidence, train_on_incumbent, blend_coef, pivot_*;
 # for the separate gate also gate_every, gate_seed_refresh, gate_deterministic, gate_counts_budget.
 # Override one value on the command line: --hyperparams gate_mode:"'separate'" gate_kwargs:"dict(n_seeds=8)".
 
@@ -43,6 +43,11 @@ sb3_core/PendulumNoVel-v0: &pendulum
   # -493.5 / -680.6 / -619.5 against -544.8 / -818.5 / -722.6 (benchmarks/learner_factors.py
   # gate_promote_unless_worse). On CartPole, where many candidates are worse, the same rule cost: z_green stays 0 there
   gate_kwargs: {n_seeds: 4, threshold_rule: anchored, z_yellow: 1.0, z_green: -1.0}
+  # The last update judged on pairs of its own after the last rollout (1,600 env steps here): without it the
+  # committed policy ends one update behind. Nominal, 10 seeds, -167.9 / -204.6 / -179.8 against -184.3 / -318.3
+  # / -216.4; moderate, 5 seeds, -438.5 / -563.1 / -493.4 against -493.5 / -680.6 / -619.5
+  # (benchmarks/learner_factors.py gate_final_decision)
+  gate_final_decision: true
   policy_kwargs: "dict(ortho_init=False, activation_fn=nn.ReLU, lstm_hidden_size=64, net_arch=dict(pi=[64], vf=[64]))"
 # Under the shifts, the zoo's gSDE with a wider trust region than CORE's default 0.05: gSDE's per-state scale moves
 # with the actor's features, ten epochs reach a mean KL of 0.1-0.5, and 0.05 cut nearly every update to 1/2-1/8 of
@@ -80,6 +85,7 @@ sb3_core/CartPoleNoVel-v0: &cartpole
   gate_mode: 'paired'
   gate_profile: 'default'
   gate_kwargs: {n_seeds: 4, threshold_rule: anchored, z_yellow: 1.0, z_green: 0.0}
+  gate_final_decision: true
   # Pairs score whole episodes (no gate_horizon): a window, and the matched reset that ends it, waits for every
   # pair's episode to end, so training episodes are not cut at a scoring horizon (a 128-step horizon cut them
   # at about 128 steps and learned less under the moderate shift: learner_factors.py, gate_quota_segment*)
@@ -111,6 +117,7 @@ sb3_core/MetaWorld-reach-v3-Nominal-v0: &metaworld
   gate_mode: 'paired'
   gate_profile: 'default'
   gate_kwargs: {n_seeds: 4, threshold_rule: anchored, z_yellow: 1.0, z_green: 0.0}
+  gate_final_decision: true
   pivot_factor: 0.8
   pivot_min_scale: 0.5
   monitor_mode: 'keep'

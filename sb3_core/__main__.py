@@ -44,6 +44,7 @@ PENDULUM_LANE: dict[str, Any] = dict(
     target_kl=0.2,
     chunk_len=32,
     gate_kwargs=dict(n_seeds=4, threshold_rule="anchored", z_yellow=1.0, z_green=-1.0),
+    gate_final_decision=True,
 )
 
 

@@ -193,7 +193,7 @@ class CORE(RiskAwareOnPolicyAlgorithm):
         gate_env_kwargs: dict[str, Any] | None = None,
         gate_horizon: int | None = None,
         gate_pair_slots: int | None = None,
-        gate_final_decision: bool = False,
+        gate_final_decision: bool = True,
         gate_common_noise: bool = True,
         train_on_incumbent: bool = True,
         gate_every: int = 1,
