@@ -80,7 +80,15 @@ def _settings(entry: dict[str, Any]) -> tuple[dict[str, Any], dict[str, Any]]:
 #: CORE's own lane settings that the zoo's RecurrentPPO entry has no counterpart for, from hyperparams/core.yml
 CORE_LANE_KEYS = ("chunk_len", "target_kl")
 #: ... and the ones the gated arms (and their no-gate partner, core_lane_no_gate) take as well
-GATE_LANE_KEYS = ("use_sde", "sde_sample_freq", "gate_mode", "gate_profile", "gate_kwargs", "gate_horizon")
+GATE_LANE_KEYS = (
+    "use_sde",
+    "sde_sample_freq",
+    "gate_mode",
+    "gate_profile",
+    "gate_kwargs",
+    "gate_horizon",
+    "gate_final_decision",
+)
 #: ... of which these configure the gate alone
 GATE_ONLY_KEYS = ("gate_mode", "gate_profile", "gate_kwargs", "gate_horizon", "gate_final_decision")
 
