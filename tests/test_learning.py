@@ -31,4 +31,5 @@ def test_core_learns_cartpole_without_velocities_in_16k_steps(gate: bool) -> Non
     model.learn(16_384)
     assert np.mean([info["r"] for info in model.ep_info_buffer]) > 60
     if gate:
-        assert model.total_gate_env_steps == 0 and model.gate_counts["promote"] >= 1
+        # The gate's own steps are the final decision's, within its 10% of the budget
+        assert model.total_gate_env_steps <= 0.1 * 16_384 and model.gate_counts["promote"] >= 1

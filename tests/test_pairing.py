@@ -199,8 +199,15 @@ def test_no_pairs_before_the_first_candidate() -> None:
 
 
 def test_paired_gate_spends_no_env_step_of_its_own() -> None:
+    # While it trains (the final decision's own steps are tested below)
     recorder = Recorder()
-    model = CORE("MlpLstmPolicy", make_vec_env(LANE, n_envs=4, seed=0), **SMALL, gate_kwargs=dict(n_seeds=2))
+    model = CORE(
+        "MlpLstmPolicy",
+        make_vec_env(LANE, n_envs=4, seed=0),
+        **SMALL,
+        gate_kwargs=dict(n_seeds=2),
+        gate_final_decision=False,
+    )
     model.learn(2048, callback=recorder)
     assert recorder.records, "no decision in 2048 steps"
     assert model.total_gate_env_steps == 0 and all(r.gate_env_steps == 0 for r in recorder.records)
@@ -279,7 +286,7 @@ def test_final_decision_judges_the_last_update_on_pairs_of_its_own(monkeypatch: 
     # Two rollouts of 256 steps on four 200-step envs: the candidate of update 1 is judged in rollout 2 (one
     # window of two slots), update 2 is judged after it on pairs of its own: one window, 200 steps x 4 envs
     seen = _spy_final_decision(monkeypatch)
-    model, recorder = _pendulum_pairs(256, 2, gate_final_decision=True, gate_kwargs=ALWAYS_PROMOTE)
+    model, recorder = _pendulum_pairs(256, 2, gate_final_budget=1.0, gate_kwargs=ALWAYS_PROMOTE)
     assert [(r.decision, r.final, r.gate_env_steps) for r in recorder.records] == [
         ("promote", False, 0),
         ("promote", True, 800),
@@ -304,7 +311,7 @@ def test_final_rollback_leaves_the_committed_policy_bit_identical(monkeypatch: p
         "MlpLstmPolicy",
         env,
         **settings,
-        gate_final_decision=True,
+        gate_final_budget=1.0,
         gate_kwargs=dict(n_seeds=2, **ALWAYS_ROLLBACK),
     )
     model.learn(2 * 256 * 4, callback=recorder)
@@ -317,9 +324,28 @@ def test_final_rollback_leaves_the_committed_policy_bit_identical(monkeypatch: p
 
 
 def test_without_final_decision_the_last_update_stays_unjudged() -> None:
-    model, recorder = _pendulum_pairs(256, 2, gate_kwargs=ALWAYS_PROMOTE)
+    model, recorder = _pendulum_pairs(256, 2, gate_final_decision=False, gate_kwargs=ALWAYS_PROMOTE)
     assert [r.final for r in recorder.records] == [False]
     assert model.num_timesteps == 2 * 256 * 4 and model.total_gate_env_steps == 0
+
+
+def test_a_final_decision_over_its_budget_is_skipped(monkeypatch: pytest.MonkeyPatch) -> None:
+    # One window of two slots, 200-step episodes, four envs: 800 steps expected, over 10% of the 2,048 steps
+    model, recorder = _pendulum_pairs(256, 2, gate_kwargs=ALWAYS_PROMOTE)
+    assert model._pairs is not None and model._expected_final_steps(model._pairs) == 200 * 4
+    assert [r.final for r in recorder.records] == [False] and model.total_gate_env_steps == 0
+    # Without an estimate (no episode ended yet) the cap stops the steps: int(0.39 x 2,048) = 798 allows 199
+    # steps of the four envs, one short of the pairs' 200, so nothing is decided; the steps taken still count
+    monkeypatch.setattr(CORE, "_expected_final_steps", lambda self, pairs: 0)
+    model, recorder = _pendulum_pairs(256, 2, gate_final_budget=0.39, gate_kwargs=ALWAYS_PROMOTE)
+    assert [(r.final, r.decision, r.reason, r.gate_env_steps) for r in recorder.records] == [
+        (False, "promote", "gate", 0),
+        (True, "monitor", "final_budget", 796),  # theta_k stays; the record accounts the steps
+    ]
+    assert model.total_gate_env_steps == 796 and model.num_timesteps == 2 * 256 * 4 + 796
+    assert model._candidate is None
+    with pytest.raises(ValueError, match="gate_final_budget"):
+        CORE("MlpLstmPolicy", LANE, gate_final_budget=0.0)
 
 
 def test_once_the_quota_is_met_pair_members_part_ways() -> None:
@@ -347,7 +373,7 @@ def test_gate_pair_slots_keeps_the_other_envs_on_the_working_actor() -> None:
 def test_gate_every_spaces_the_candidates_and_their_pairs() -> None:
     # gate_every=3: after a decision the working actor takes three updates alone (rollouts without pairs, no
     # matched reset) before it becomes the next candidate; the candidate's predicted gain sums those updates
-    model, recorder = _pendulum_pairs(224, 14, gate_every=3)
+    model, recorder = _pendulum_pairs(224, 14, gate_every=3, gate_final_decision=False)
     iterations = [r.iteration for r in recorder.records]
     assert len(iterations) >= 2
     # The update of a deciding iteration is the first of the three: decisions are gate_every iterations apart
@@ -533,7 +559,9 @@ def test_the_gate_judges_in_the_env_being_trained(policy, env_fn) -> None:
     recorder = Recorder()
     model = CORE(policy, env_fn(), n_steps=64, batch_size=64, n_epochs=1, seed=0, gate_kwargs=dict(n_seeds=2))
     model.learn(1280, callback=recorder)
-    assert recorder.records and model.total_gate_env_steps == 0
+    # The training pairs cost nothing; the final decision's steps, if it ran, are all in its record
+    assert recorder.records and all(r.gate_env_steps == 0 for r in recorder.records if not r.final)
+    assert model.total_gate_env_steps == sum(r.gate_env_steps for r in recorder.records if r.final) <= 128
     assert all(r.unmatched_pairs == 0 for r in recorder.records)
 
 

@@ -121,7 +121,10 @@ def test_resume_after_sigkill_equals_the_uninterrupted_run(tmp_path) -> None:
     assert_bit_identical(th.load(tmp_path / "full.pt"), th.load(tmp_path / "run.pt"))
     full_log, run_log = read_gate_log(tmp_path / "full.jsonl"), read_gate_log(tmp_path / "run.jsonl")
     assert [r["decision"] for r in run_log] == [r["decision"] for r in full_log]
-    assert run_log and [r["iteration"] for r in run_log] == sorted({r["iteration"] for r in full_log})
+    # One record per decision, none repeated by the resume (the final decision shares the last iteration)
+    decisions = [(r["iteration"], r["final"]) for r in run_log]
+    assert run_log and decisions == sorted({(r["iteration"], r["final"]) for r in full_log})
+    assert run_log[-1]["final"]  # the uninterrupted run's final decision, decided again after the resume
     assert run_log == full_log  # every score, threshold, seed and counter of every decision
 
 

@@ -15,7 +15,7 @@ class GateRecord:
     iteration: int
     timesteps: int
     decision: str  # "promote" | "monitor" | "rollback"
-    reason: str  # "gate", "no_evidence", "nonfinite" or "no_gate"
+    reason: str  # "gate", "no_evidence", "nonfinite", "no_gate" or "final_budget" (the final decision's cap)
     base_score: float
     total_penalty: float
     observed_score: float

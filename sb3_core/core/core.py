@@ -113,6 +113,11 @@ class CORE(RiskAwareOnPolicyAlgorithm):
         the training envs for the gate alone (counted in ``gate_env_steps`` and in ``num_timesteps``; frozen
         VecNormalize statistics; nothing of them trains). Without it the committed policy ends at least one update
         behind the working actor, since the update after the last rollout is never judged
+    :param gate_final_budget: the most env steps the final decision may take, as a share of ``total_timesteps``
+        (with ``reset_num_timesteps=False``, of the run's total: a resumed run decides as the uninterrupted one). A
+        decision expected to cost more (its windows x the longest scored episode so far x the envs) is skipped;
+        one that reaches the cap before its pairs are complete keeps theta_k (a monitor, reason
+        ``"final_budget"``, that accounts the steps)
     :param gate_common_noise: paired mode: the two sides of a pair share their action noise (common random
         numbers: a smaller variance of the paired deltas, but the two episodes of a pair are near-duplicates as
         training data); False draws each side's noise independently (the reset seeds stay matched)
@@ -194,6 +199,7 @@ class CORE(RiskAwareOnPolicyAlgorithm):
         gate_horizon: int | None = None,
         gate_pair_slots: int | None = None,
         gate_final_decision: bool = True,
+        gate_final_budget: float = 0.1,
         gate_common_noise: bool = True,
         train_on_incumbent: bool = True,
         gate_every: int = 1,
@@ -228,6 +234,10 @@ class CORE(RiskAwareOnPolicyAlgorithm):
         _require_int("gate_every", gate_every, 1)
         if gate_pair_slots is not None:
             _require_int("gate_pair_slots", gate_pair_slots, 1)
+        _require(
+            isinstance(gate_final_budget, (int, float)) and 0.0 < gate_final_budget <= 1.0,
+            f"gate_final_budget must be a share of the learn() steps in (0, 1], got {gate_final_budget!r}",
+        )
         _require(gate_mode in GATE_MODES, f"gate_mode must be one of {GATE_MODES}, got {gate_mode!r}")
         _require(
             gate_mode != "paired" or self.gate_profile.n_seeds >= 2,
@@ -269,6 +279,7 @@ class CORE(RiskAwareOnPolicyAlgorithm):
         self.gate_horizon = gate_horizon
         self.gate_pair_slots = gate_pair_slots
         self.gate_final_decision = gate_final_decision
+        self.gate_final_budget = gate_final_budget
         self.gate_common_noise = gate_common_noise
         self.train_on_incumbent = train_on_incumbent
         self.gate_every = gate_every
@@ -344,6 +355,8 @@ class CORE(RiskAwareOnPolicyAlgorithm):
             self.gate_iteration = 0
             self.total_gate_env_steps = 0
             self.matched_resets = 0
+            # The longest episode a pair has scored (the final decision's estimate of a window)
+            self.longest_scored_episode = 0
             seed = 0 if self.seed is None else int(self.seed)
             self.gate_rng = np.random.default_rng(np.random.SeedSequence([seed, 7]))
             # theta_k, the committed policy (None until the first update)
@@ -751,6 +764,11 @@ class CORE(RiskAwareOnPolicyAlgorithm):
         """Eqs. 6-9 on the candidate's complete pairs, and Algorithm 1's branch for the decision."""
         assert self._pairs is not None and self._candidate is not None and self._incumbent is not None
         pairs = self._pairs.take()
+        self.longest_scored_episode = max(
+            getattr(self, "longest_scored_episode", 0),
+            int(pairs.candidate_lengths.max(initial=0)),
+            int(pairs.incumbent_lengths.max(initial=0)),
+        )
         scale = self._score_scale_value()
         scores = gate_math.evaluate_gate(
             pairs.candidate_returns / scale,
@@ -806,12 +824,21 @@ class CORE(RiskAwareOnPolicyAlgorithm):
         working = self.actor_state()
         if all(th.equal(p, k) for p, k in zip(working.params, self._incumbent.params, strict=True)):
             return  # no update since the last commit: nothing to judge
+        pairs = self._matched_pairs(self.env.num_envs)
+        # A share of the run's steps (a resumed run's total, as the uninterrupted one's: the same decisions)
+        cap = int(getattr(self, "gate_final_budget", 0.1) * self._total_timesteps)
+        expected = self._expected_final_steps(pairs)
+        self.logger.record("gate/final_expected_steps", expected)
+        if expected > cap:
+            # Too dear for this learn() call: the last update waits for the next call's first decision
+            if self.verbose >= 1:
+                print(f"CORE: no final decision, its pairs would take about {expected} env steps (cap {cap})")
+            return
         self._candidate_gain = (self._candidate_gain if self._candidate is not None else 0.0) + (
             self._gain_since_candidate
         )
         self._gain_since_candidate = 0.0
         self._candidate = working
-        pairs = self._matched_pairs(self.env.num_envs)
         pairs.restart()
         vec_normalize = self.get_vec_normalize_env()
         was_training = vec_normalize.training if vec_normalize is not None else False
@@ -819,7 +846,7 @@ class CORE(RiskAwareOnPolicyAlgorithm):
             vec_normalize.training = False
         self._scoring_only = True
         try:
-            steps, u_mean = self._collect_final_pairs(self.env, pairs)
+            steps, u_mean, stopped = self._collect_final_pairs(self.env, pairs, cap)
         finally:
             self._scoring_only = False
             if vec_normalize is not None:
@@ -827,15 +854,32 @@ class CORE(RiskAwareOnPolicyAlgorithm):
         self._account_gate_steps(steps)
         if pairs.quota_met:
             self._decide_on_pairs(u_mean, gate_steps=steps, final=True)
+        else:
+            # The cap (or a non-finite env output) came first: theta_k stays, and a record still accounts the steps
+            self.gate_counts["monitor"] += 1
+            self._emit(self._make_record("monitor", stopped, None, u_rollout=u_mean, gate_steps=steps, final=True))
         # Whatever was decided, the next learn() starts without a candidate (its first update makes one)
         self._candidate = None
         self._updates_to_candidate = self.gate_every - 1
         pairs.restart()
 
-    def _collect_final_pairs(self, env: VecEnv, pairs: MatchedPairs) -> tuple[int, float]:
-        """Step the training envs, each pair with its side's actor, until the candidate has its quota of pairs.
+    def _expected_final_steps(self, pairs: MatchedPairs) -> int:
+        """The env steps of the final decision's pairs: windows x the longest scored episode of the run so far (a
+        window lasts until its last pair ends) x the envs; 0 before any pair was scored (the cap still holds).
+        The length is the model's own saved state, so a resumed run estimates as the uninterrupted one."""
+        length = getattr(self, "longest_scored_episode", 0)
+        n_seeds = self.gate_profile.n_seeds
+        if pairs.sequential:
+            return 2 * n_seeds * length
+        windows = -(-n_seeds // pairs.n_slots)
+        return windows * length * pairs.n_envs
 
-        :return: the env steps taken and their mean clamped ensemble variance (U of these steps)
+    def _collect_final_pairs(self, env: VecEnv, pairs: MatchedPairs, cap: int) -> tuple[int, float, str]:
+        """Step the training envs, each pair with its side's actor, until the candidate has its quota of pairs or
+        the steps reach ``cap``.
+
+        :return: the env steps taken, their mean clamped ensemble variance (U of these steps), and why the steps
+            stopped short of the quota, if they did (``"final_budget"`` or ``"nonfinite"``)
         """
         self.policy.set_training_mode(False)
         self._on_rollout_start(env)  # the matched reset of every pair slot
@@ -846,7 +890,8 @@ class CORE(RiskAwareOnPolicyAlgorithm):
             rnn_states = self.policy.initial_state(env.num_envs)
         uncertainty = np.zeros((self.n_steps, env.num_envs), dtype=np.float32)
         u_total, steps, pos = 0.0, 0, 0
-        while not pairs.quota_met:
+        stopped = "final_budget"
+        while not pairs.quota_met and steps + env.num_envs <= cap:
             if pos == self.n_steps:
                 # Past one rollout's worth of steps: account it as a rollout and go on
                 pairs.add_uncertainty(uncertainty)
@@ -870,13 +915,14 @@ class CORE(RiskAwareOnPolicyAlgorithm):
             new_obs, rewards, dones, infos = self._step_env(env, clipped)
             steps += env.num_envs
             if self._check_env_output(new_obs, rewards, infos, pos):
-                break  # nonfinite_env="skip_update": no decision on a broken episode
+                stopped = "nonfinite"  # nonfinite_env="skip_update": no decision on a broken episode
+                break
             new_obs = self._on_env_step(env, pos, new_obs, rewards, dones, new_states)
             self._last_obs, self._last_episode_starts, rnn_states = new_obs, dones, new_states
             pos += 1
         pairs.add_uncertainty(uncertainty)
         self._last_rnn_states = rnn_states
-        return steps, u_total / max(1, steps)
+        return steps, u_total / max(1, steps), stopped
 
     def _decide(self, scores: gate_math.GateScores, deltas: np.ndarray, surrogate_gain: float) -> tuple[str, str]:
         """Eq. 7's decision on the pairs' scores, or, without evidence (every pair tied), the surrogate's: promote
