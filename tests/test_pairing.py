@@ -334,9 +334,9 @@ def test_a_final_decision_over_its_budget_is_skipped(monkeypatch: pytest.MonkeyP
     model, recorder = _pendulum_pairs(256, 2, gate_kwargs=ALWAYS_PROMOTE)
     assert model._pairs is not None and model._expected_final_steps(model._pairs) == 200 * 4
     assert [r.final for r in recorder.records] == [False] and model.total_gate_env_steps == 0
-    # Without an estimate (no episode ended yet) the cap stops the steps: int(0.39 x 2,048) = 798 allows 199
-    # steps of the four envs, one short of the pairs' 200, so nothing is decided; the steps taken still count
-    monkeypatch.setattr(CORE, "_expected_final_steps", lambda self, pairs: 0)
+    # An estimate that falls short: the cap stops the steps. int(0.39 x 2,048) = 798 allows 199 steps of the four
+    # envs, one short of the pairs' 200, so nothing is decided; the steps taken still count
+    monkeypatch.setattr(CORE, "_expected_final_steps", lambda self, pairs: 1)
     model, recorder = _pendulum_pairs(256, 2, gate_final_budget=0.39, gate_kwargs=ALWAYS_PROMOTE)
     assert [(r.final, r.decision, r.reason, r.gate_env_steps) for r in recorder.records] == [
         (False, "promote", "gate", 0),

@@ -115,7 +115,8 @@ class CORE(RiskAwareOnPolicyAlgorithm):
         behind the working actor, since the update after the last rollout is never judged
     :param gate_final_budget: the most env steps the final decision may take, as a share of ``total_timesteps``
         (with ``reset_num_timesteps=False``, of the run's total: a resumed run decides as the uninterrupted one). A
-        decision expected to cost more (its windows x the longest scored episode so far x the envs) is skipped;
+        decision expected to cost more (its windows x the longest scored episode so far x the envs), or with no
+        pair scored yet, is skipped;
         one that reaches the cap before its pairs are complete keeps theta_k (a monitor, reason
         ``"final_budget"``, that accounts the steps)
     :param gate_common_noise: paired mode: the two sides of a pair share their action noise (common random
@@ -829,8 +830,9 @@ class CORE(RiskAwareOnPolicyAlgorithm):
         cap = int(getattr(self, "gate_final_budget", 0.1) * self._total_timesteps)
         expected = self._expected_final_steps(pairs)
         self.logger.record("gate/final_expected_steps", expected)
-        if expected > cap:
-            # Too dear for this learn() call: the last update waits for the next call's first decision
+        if expected == 0 or expected > cap:
+            # No pair scored yet (a run too short for one decision has no estimate), or too dear for this run: the
+            # last update waits for the next learn() call's first decision
             if self.verbose >= 1:
                 print(f"CORE: no final decision, its pairs would take about {expected} env steps (cap {cap})")
             return
@@ -865,8 +867,8 @@ class CORE(RiskAwareOnPolicyAlgorithm):
 
     def _expected_final_steps(self, pairs: MatchedPairs) -> int:
         """The env steps of the final decision's pairs: windows x the longest scored episode of the run so far (a
-        window lasts until its last pair ends) x the envs; 0 before any pair was scored (the cap still holds).
-        The length is the model's own saved state, so a resumed run estimates as the uninterrupted one."""
+        window lasts until its last pair ends) x the envs; 0 before any pair was scored. The length is the
+        model's own saved state, so a resumed run estimates as the uninterrupted one."""
         length = getattr(self, "longest_scored_episode", 0)
         n_seeds = self.gate_profile.n_seeds
         if pairs.sequential:
