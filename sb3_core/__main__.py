@@ -25,6 +25,7 @@ def _format_row(row: dict) -> str:
         f"{row['iteration']:>4} {row['timesteps']:>8} {row['decision']:>9} {f(row['base_score']):>8} "
         f"{f(row['total_penalty']):>8} {f(row['observed_score']):>8} {f(row['tau_yellow']):>8} "
         f"{f(row['tau_green']):>8} {row['pivot_scale']:>6.3f} {row.get('n_pairs', 0):>5} {row['reason']}"
+        + (" (final decision)" if row.get("final") else "")
     )
 
 

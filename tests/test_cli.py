@@ -44,3 +44,12 @@ def test_demo_trains_with_the_pendulum_lane_settings_of_core_yml() -> None:
     lane = entry["sb3_core/PendulumNoVel-Shift-v0"]
     assert {key: lane[key] for key in PENDULUM_LANE} == PENDULUM_LANE
     assert lane["use_sde"] is True and lane["target_kl"] == 0.2
+
+
+def test_demo_marks_the_final_decision() -> None:
+    from sb3_core.__main__ import _format_row
+
+    row = dict(iteration=25, timesteps=104_000, decision="promote", base_score=0.5, total_penalty=0.1)
+    row.update(observed_score=0.4, tau_yellow=-0.2, tau_green=-0.2, pivot_scale=1.0, n_pairs=4, reason="gate")
+    assert _format_row(row).endswith(" 4 gate")
+    assert _format_row({**row, "final": True}).endswith(" 4 gate (final decision)")
