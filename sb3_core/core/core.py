@@ -116,9 +116,8 @@ class CORE(RiskAwareOnPolicyAlgorithm):
     :param gate_final_budget: the most env steps the final decision may take, as a share of ``total_timesteps``
         (with ``reset_num_timesteps=False``, of the run's total: a resumed run decides as the uninterrupted one). A
         decision expected to cost more (its windows x the longest scored episode so far x the envs), or with no
-        pair scored yet, is skipped;
-        one that reaches the cap before its pairs are complete keeps theta_k (a monitor, reason
-        ``"final_budget"``, that accounts the steps)
+        pair scored yet, is skipped; one that reaches the cap before its pairs are complete keeps theta_k (a
+        monitor, reason ``"final_budget"``, that accounts the steps)
     :param gate_common_noise: paired mode: the two sides of a pair share their action noise (common random
         numbers: a smaller variance of the paired deltas, but the two episodes of a pair are near-duplicates as
         training data); False draws each side's noise independently (the reset seeds stay matched)
@@ -237,7 +236,7 @@ class CORE(RiskAwareOnPolicyAlgorithm):
             _require_int("gate_pair_slots", gate_pair_slots, 1)
         _require(
             isinstance(gate_final_budget, (int, float)) and 0.0 < gate_final_budget <= 1.0,
-            f"gate_final_budget must be a share of the learn() steps in (0, 1], got {gate_final_budget!r}",
+            f"gate_final_budget must be a share of total_timesteps in (0, 1], got {gate_final_budget!r}",
         )
         _require(gate_mode in GATE_MODES, f"gate_mode must be one of {GATE_MODES}, got {gate_mode!r}")
         _require(
