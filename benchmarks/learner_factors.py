@@ -161,7 +161,7 @@ FACTORS: dict[str, tuple[str, dict[str, Any]]] = {
     "gate_pair_slots_1": ("core", {"gate_pair_slots": 1}),
     "gate_pair_slots_2": ("core", {"gate_pair_slots": 2}),
     # The last update judged on pairs of its own after the last rollout: without it the committed policy ends at
-    # least one update behind the working actor (1,600 extra env steps on the pendulum lanes, 1.6%)
+    # least one update behind the working actor (1,600 extra env steps on the pendulum lanes, 1.5% of a run)
     "gate_final_decision": ("core", {"gate_final_decision": True}),
     # ... and the lane's gate without it (the same run up to the last update; the last promoted candidate stays)
     "gate_no_final_decision": ("core", {"gate_final_decision": False}),

@@ -90,7 +90,7 @@ GATE_LANE_KEYS = (
     "gate_final_decision",
 )
 #: ... of which these configure the gate alone
-GATE_ONLY_KEYS = ("gate_mode", "gate_profile", "gate_kwargs", "gate_horizon", "gate_final_decision")
+GATE_ONLY_KEYS = tuple(k for k in GATE_LANE_KEYS if k.startswith("gate_"))
 
 
 def core_lane_settings(lane: str, keys: tuple[str, ...] = CORE_LANE_KEYS, variant: str = "nominal") -> dict[str, Any]:

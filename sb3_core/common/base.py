@@ -415,9 +415,7 @@ class RiskAwareOnPolicyAlgorithm(OnPolicyAlgorithm):
                 episode_starts = th.as_tensor(self._last_episode_starts, dtype=th.float32, device=self.device)
                 actions, values, log_probs, new_states = self._act(obs_tensor, rnn_states, episode_starts)
             actions_np = actions.cpu().numpy()
-            clipped = actions_np
-            if isinstance(self.action_space, spaces.Box):
-                clipped = np.clip(actions_np, self.action_space.low, self.action_space.high)
+            clipped = self._clip_to_action_space(actions_np)
             new_obs, rewards, dones, infos = self._step_env(env, clipped)
             self.num_timesteps += env.num_envs
             if self._check_env_output(new_obs, rewards, infos, n_steps):
@@ -484,6 +482,13 @@ class RiskAwareOnPolicyAlgorithm(OnPolicyAlgorithm):
             latent, _ = self.policy.critic_step(obs_as_tensor(new_obs, self.device), new_states.vf, starts)  # type: ignore[arg-type]
             values = self.policy.value_from_latent(latent).flatten().cpu().numpy()
         rewards[cut] += self.gamma * values[cut]
+
+    def _clip_to_action_space(self, actions: np.ndarray) -> np.ndarray:
+        """The actions the env is stepped with: Box actions clipped to the space's bounds (the buffer keeps the
+        unclipped ones, whose log-probabilities were taken)."""
+        if isinstance(self.action_space, spaces.Box):
+            return np.clip(actions, self.action_space.low, self.action_space.high)
+        return actions
 
     def _step_env(self, env: VecEnv, actions: np.ndarray) -> Any:
         """``env.step``; a ``SubprocVecEnv`` worker that died becomes one clear error naming it."""

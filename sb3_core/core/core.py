@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 import dataclasses
-from collections.abc import Callable, Iterator
+from collections.abc import Callable, Iterable, Iterator
 from dataclasses import dataclass
 from typing import Any, TypeVar
 
@@ -508,8 +508,8 @@ class CORE(RiskAwareOnPolicyAlgorithm):
                     p.copy_(saved)
             policy.set_training_mode(False)
         # A candidate taken at the last update is the working actor itself until the next update
-        self._candidate_is_working = self._candidate is not None and all(
-            th.equal(p, saved) for p, saved in zip(self.policy.actor_parameters(), self._candidate.params, strict=True)
+        self._candidate_is_working = self._candidate is not None and _same_tensors(
+            self.policy.actor_parameters(), self._candidate.params
         )
         return acting
 
@@ -822,7 +822,7 @@ class CORE(RiskAwareOnPolicyAlgorithm):
         """
         assert self._incumbent is not None and self.env is not None
         working = self.actor_state()
-        if all(th.equal(p, k) for p, k in zip(working.params, self._incumbent.params, strict=True)):
+        if _same_tensors(working.params, self._incumbent.params):
             return  # no update since the last commit: nothing to judge
         pairs = self._matched_pairs(self.env.num_envs)
         # A share of the run's steps (a resumed run's total, as the uninterrupted one's: the same decisions)
@@ -910,10 +910,7 @@ class CORE(RiskAwareOnPolicyAlgorithm):
                 u = ensemble_variance(self.policy.ensemble_q(self._step_critic_latent, actions), self.uncertainty_clip)
             uncertainty[pos] = u.cpu().numpy()
             u_total += float(u.sum())
-            clipped = actions.cpu().numpy()
-            if isinstance(self.action_space, gym.spaces.Box):
-                clipped = np.clip(clipped, self.action_space.low, self.action_space.high)
-            new_obs, rewards, dones, infos = self._step_env(env, clipped)
+            new_obs, rewards, dones, infos = self._step_env(env, self._clip_to_action_space(actions.cpu().numpy()))
             steps += env.num_envs
             if self._check_env_output(new_obs, rewards, infos, pos):
                 stopped = "nonfinite"  # nonfinite_env="skip_update": no decision on a broken episode
@@ -1217,6 +1214,11 @@ class CORE(RiskAwareOnPolicyAlgorithm):
         if self._gate_pool is not None:
             self._gate_pool.close()
             self._gate_pool = None
+
+
+def _same_tensors(a: Iterable[th.Tensor], b: Iterable[th.Tensor]) -> bool:
+    """Whether two lists of parameters are bit-identical, tensor by tensor."""
+    return all(th.equal(x, y) for x, y in zip(a, b, strict=True))
 
 
 def _reset_with_seeds(env: VecEnv, seeds: list[int]) -> Any:
