@@ -597,6 +597,53 @@ def test_train_on_incumbent_keeps_the_incumbents_steps_out_of_the_actor_loss(tra
     assert (stacked[:, 0, 0::2] == 0.0).all()
 
 
+def _replayed_states(policy, buf, env: int) -> list[np.ndarray]:
+    """The actor states at every chunk start of ``env``, from the first stored one and the rollout's steps."""
+    state = tuple(th.as_tensor(s[:, env : env + 1]) for s in buf.pi_states[0])
+    replayed = []
+    with th.no_grad():
+        for pos in range(buf.buffer_size):
+            if pos % buf.chunk_len == 0:
+                replayed.append(np.stack([s.numpy() for s in state]))
+            obs = th.as_tensor(buf.observations[pos, env : env + 1])
+            start = th.as_tensor(buf.episode_starts[pos, env : env + 1])
+            _, state = policy.actor_step(obs, state, start)
+    return replayed
+
+
+def test_the_buffer_keeps_the_working_actors_own_states_whoever_acts() -> None:
+    # The update re-runs the working actor's recurrence from the states stored at chunk starts. Where the incumbent
+    # (envs 0 and 2) or a frozen candidate acted, they must still be the working actor's own: replaying its LSTM
+    # over the rollout's observations gives every stored state. 200-step episodes in 64-step rollouts: a window
+    # spans updates, so the candidate is frozen while the working actor moves on
+    model = CORE(
+        "MlpLstmPolicy",
+        make_vec_env("Pendulum-v1", n_envs=4, seed=0),
+        **{**SMALL, "n_steps": 64, "chunk_len": 16},
+        gate_kwargs=dict(n_seeds=2, **ALWAYS_PROMOTE),
+    )
+    checked = []
+    original = CORE._judge_pairs
+
+    def spy(self, critic):
+        buf, (incumbent, candidate) = self.rollout_buffer, self._acting
+        for env in range(4):
+            stored = list(buf.pi_states[:, :, :, env : env + 1])
+            np.testing.assert_allclose(_replayed_states(self.policy, buf, env), stored, atol=1e-6)
+            acting = incumbent if env % 2 == 0 else candidate
+            if not _same(list(acting.actor_parameters()), list(self.policy.actor_parameters())):
+                # Another network acted here: its own states would not have been the working actor's
+                checked.append(not np.allclose(_replayed_states(acting, buf, env), stored, atol=1e-6))
+        return original(self, critic)
+
+    CORE._judge_pairs = spy  # type: ignore[method-assign]
+    try:
+        model.learn(64 * 4 * 4)
+    finally:
+        CORE._judge_pairs = original  # type: ignore[method-assign]
+    assert checked and all(checked)
+
+
 def test_a_non_finite_update_after_a_decision_does_not_stop_the_gate() -> None:
     # An update rolled back as non-finite in an iteration that also decided: the next candidate's pairs must still
     # start (the decided candidate was once kept, and no pair ever ran again)

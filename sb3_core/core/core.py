@@ -381,6 +381,9 @@ class CORE(RiskAwareOnPolicyAlgorithm):
         self._rollout_step = 0
         self._sde_noise: th.Tensor | None = None
         self._candidate_is_working = False
+        # The actor states of the envs acted by the incumbent or a frozen candidate (the buffer keeps the working
+        # actor's)
+        self._acting_pi_states: tuple[th.Tensor, ...] | None = None
         # The final decision's pairs: steps acted for the gate alone (no buffer row), and each step's critic latent
         self._scoring_only = False
         self._step_critic_latent: th.Tensor | None = None
@@ -408,6 +411,7 @@ class CORE(RiskAwareOnPolicyAlgorithm):
             "_callback_root",
             "_sde_noise",
             "_candidate_is_working",
+            "_acting_pi_states",
             "_scoring_only",
             "_step_critic_latent",
         ]
@@ -528,6 +532,7 @@ class CORE(RiskAwareOnPolicyAlgorithm):
         self._step_critic_latent = latent
         values = self.policy.value_from_latent(latent)
         roles = self._pairs.acting_roles()
+        acting_states = self._acting_states(rnn_states.pi)
         # The pair noise is drawn while some env runs a scored episode: every env then draws its pair's noise, used
         # or not, so that both members stay in step (a stream starts anew with each scored episode)
         if (roles != WORKING).any():
@@ -542,14 +547,18 @@ class CORE(RiskAwareOnPolicyAlgorithm):
                 noise = np.stack([getattr(rng, draw)(self._noise_size) for rng in self._noise_rngs])
                 noise_t = th.as_tensor(noise, dtype=th.float32, device=self.device)
 
-        # One forward pass per actor: a candidate that is the working actor itself (no update since it was taken)
-        # shares its pass, with the pair noise on its scored rows and the working actor's own noise elsewhere
+        # One forward pass per actor. The working actor steps on every env, whoever acts: the buffer stores its own
+        # recurrent states, because the update re-runs its recurrence from them (a state the incumbent's or a frozen
+        # candidate's LSTM computed would condition the working actor on another network's memory). The incumbent
+        # and a frozen candidate step from their own states, kept for acting only. A candidate that is the working
+        # actor itself (no update since it was taken) shares its pass, with the pair noise on its scored rows
+        working_pass = self.policy.actor_step(obs, rnn_states.pi, episode_starts)
         sides = (
             (INCUMBENT, incumbent),
             (CANDIDATE, self.policy if self._candidate_is_working else candidate),
             (WORKING, self.policy),
         )
-        passes: dict[int, tuple[Distribution, tuple[th.Tensor, ...]]] = {}
+        passes: dict[int, tuple[Distribution, tuple[th.Tensor, ...]]] = {id(self.policy): working_pass}
         actions: th.Tensor | None = None
         log_probs: th.Tensor | None = None
         pi_state: tuple[th.Tensor, ...] | None = None
@@ -558,7 +567,7 @@ class CORE(RiskAwareOnPolicyAlgorithm):
             if not acts_here.any():
                 continue
             if id(policy) not in passes:
-                passes[id(policy)] = policy.actor_step(obs, rnn_states.pi, episode_starts)
+                passes[id(policy)] = policy.actor_step(obs, acting_states, episode_starts)
             dist, state = passes[id(policy)]
             if role == WORKING:
                 side_actions = dist.get_actions()  # the working actor's own noise (gSDE: its own matrices)
@@ -579,16 +588,33 @@ class CORE(RiskAwareOnPolicyAlgorithm):
             # This step's row of the buffer (it is stored after the env step): the incumbent's side does not train
             # the actor
             self.rollout_buffer.actor_weights[self.rollout_buffer.pos] = roles != INCUMBENT
+        self._acting_pi_states = pi_state
         actions = actions.reshape((-1, *(self.action_space.shape or ())))
-        return actions, values, log_probs, RNNStates(pi_state, vf_state)
+        return actions, values, log_probs, RNNStates(working_pass[1], vf_state)
+
+    def _acting_states(self, working_states: tuple[th.Tensor, ...]) -> tuple[th.Tensor, ...]:
+        """The actor states each env acts from: its acting policy's own (the incumbent's, or a frozen candidate's),
+        of the same shape as the working actor's. A scored episode starts at a reset, where the state is zeroed,
+        so envs that begin one need nothing carried over."""
+        carried = self._acting_pi_states
+        if (
+            carried is None
+            or len(carried) != len(working_states)
+            or any(c.shape != w.shape for c, w in zip(carried, working_states, strict=True))
+        ):
+            carried = tuple(th.zeros_like(w) for w in working_states)
+        return carried
 
     def _act_committed(
         self, obs: th.Tensor | dict[str, th.Tensor], rnn_states: RNNStates, episode_starts: th.Tensor
     ) -> tuple[th.Tensor, th.Tensor, th.Tensor, RNNStates]:
         """Separate mode with gate_every > 1: the committed policy acts, not the working copy (the critic is the
-        current one); its copy was synced at the start of the rollout."""
+        current one); its copy was synced at the start of the rollout. As in the paired rollout, the buffer
+        stores the working copy's own recurrent states, and the committed policy acts from its own."""
         assert self._acting is not None
-        dist, pi_state = self._acting[0].actor_step(obs, rnn_states.pi, episode_starts)
+        committed_states = self._acting_states(rnn_states.pi)
+        dist, self._acting_pi_states = self._acting[0].actor_step(obs, committed_states, episode_starts)
+        _, pi_state = self.policy.actor_step(obs, rnn_states.pi, episode_starts)
         latent, vf_state = self.policy.critic_step(obs, rnn_states.vf, episode_starts)
         actions = dist.get_actions()
         log_probs = dist.log_prob(actions)
