@@ -174,6 +174,11 @@ FACTORS: dict[str, tuple[str, dict[str, Any]]] = {
             "gate_kwargs": {"n_seeds": 4, "threshold_rule": "anchored", "z_yellow": 2.0, "z_green": 0.0},
         },
     ),
+    # The pairs scored on the first H steps of their episodes only, the rest of each episode acted by the working
+    # actor: a smaller share of the rollout acted by the incumbent and the candidate (on the pendulum lanes 39% of
+    # the steps with whole 200-step episodes; 20% and 10% with H = 100 and 50)
+    "gate_horizon_100": ("core", {"gate_horizon": 100}),
+    "gate_horizon_50": ("core", {"gate_horizon": 50}),
 }
 
 
