@@ -45,7 +45,9 @@ def make_env(wrapper: str = "none"):
 def make_model(cls, env, **core_kwargs):
     kwargs = dict(n_steps=64, batch_size=64, seed=0, policy_kwargs=dict(rnn_hidden_size=16, net_arch=[16]))
     if cls is CORE:
-        kwargs.update(n_epochs=2, gate_horizon=20, gate_kwargs=dict(n_seeds=2), gate_env=LANE, **core_kwargs)
+        kwargs.update(
+            {"n_epochs": 2, "gate_horizon": 20, "gate_kwargs": dict(n_seeds=2), "gate_env": LANE, **core_kwargs}
+        )
     elif cls is PPOCVaR:
         kwargs.update(n_epochs=2)
     return cls("MlpLstmPolicy", env, **kwargs)
@@ -134,13 +136,22 @@ def test_resume_after_sigkill_equals_the_uninterrupted_run(tmp_path) -> None:
 
 
 @pytest.mark.parametrize(
-    "cls, wrapper", [(PPOCVaR, "none"), (TRPOU, "none"), (PPOCVaR, "vecnormalize"), (CORE, "vecnormalize")]
+    "cls, wrapper, core_kwargs",
+    [
+        (PPOCVaR, "none", {}),
+        (TRPOU, "none", {}),
+        (PPOCVaR, "vecnormalize", {}),
+        (CORE, "vecnormalize", {}),
+        # Whole 200-step pair episodes in 64-step rollouts: the checkpoint falls inside a window, where the
+        # incumbent and the frozen candidate act from recurrent states of their own
+        (CORE, "none", {"gate_horizon": None}),
+    ],
 )
-def test_continuing_from_a_checkpoint_equals_the_uninterrupted_run(cls, wrapper, tmp_path) -> None:
+def test_continuing_from_a_checkpoint_equals_the_uninterrupted_run(cls, wrapper, core_kwargs, tmp_path) -> None:
     total = 6 * (CORE_ITERATION if cls is CORE else N_ENVS * 64)
-    uninterrupted = make_model(cls, make_env(wrapper))
+    uninterrupted = make_model(cls, make_env(wrapper), **core_kwargs)
     uninterrupted.learn(total)
-    checkpointed = make_model(cls, make_env(wrapper))
+    checkpointed = make_model(cls, make_env(wrapper), **core_kwargs)
     checkpointed.learn(total, callback=RunCheckpointCallback(tmp_path))
     assert_bit_identical(parameters(checkpointed), parameters(uninterrupted))  # saving changes nothing
 
@@ -148,6 +159,8 @@ def test_continuing_from_a_checkpoint_equals_the_uninterrupted_run(cls, wrapper,
     env = make_env(wrapper)
     model = resume(cls, checkpoint, env)
     assert model.num_timesteps == int(checkpoint.name.split("_")[1]) < total
+    if core_kwargs:
+        assert model._acting_pi_states is not None and model._pairs.n_complete < model.gate_profile.n_seeds
     model.learn(total - model.num_timesteps, reset_num_timesteps=False)
     assert model.num_timesteps == uninterrupted.num_timesteps
     assert_bit_identical(parameters(model), parameters(uninterrupted))

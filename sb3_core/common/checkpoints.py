@@ -7,9 +7,9 @@ update and the next rollout). It holds everything continuation needs:
   optimiser states (actor, critic and ensemble), counters, CORE's gate window, pivot, committed policy, matched
   seeds and ``gate_rng``, ``_last_obs``, ``_last_episode_starts``, ``ep_info_buffer``;
 - ``run_state.pkl``: the random states (torch, numpy's global generator, python's ``random``, the action and
-  observation spaces' generators), the recurrent states of the rollout in progress and, where it can be
-  pickled, the training environment itself (the sub-environments of a ``DummyVecEnv``, mid-episode, and the
-  state of every ``VecEnvWrapper`` around it);
+  observation spaces' generators), the recurrent states of the rollout in progress (with CORE's paired gate, the
+  incumbent's and a frozen candidate's as well) and, where it can be pickled, the training environment itself
+  (the sub-environments of a ``DummyVecEnv``, mid-episode, and the state of every ``VecEnvWrapper`` around it);
 - ``vecnormalize.pkl``: the ``VecNormalize`` statistics, when the model has one (SB3's own format);
 - ``manifest.json``: the size and SHA-256 of each file, so a damaged checkpoint is recognised before loading.
 
@@ -148,6 +148,7 @@ def capture_run_state(model: RiskAwareOnPolicyAlgorithm) -> dict[str, Any]:
     """What ``model.save`` does not hold and continuation needs (see the module docstring)."""
     env_snapshot, env_reason = _snapshot_env(model.env)
     rnn = model._last_rnn_states
+    acting = getattr(model, "_acting_pi_states", None)
     vec_normalize = model.get_vec_normalize_env()
     return {
         "format": _FORMAT,
@@ -161,6 +162,8 @@ def capture_run_state(model: RiskAwareOnPolicyAlgorithm) -> dict[str, Any]:
         "env_action_space_rng": _space_rng_state(model.env.action_space if model.env is not None else None),
         "env_observation_space_rng": _space_rng_state(model.env.observation_space if model.env is not None else None),
         "rnn_states": None if rnn is None else type(rnn)(*(tuple(s.cpu().clone() for s in part) for part in rnn)),
+        # CORE's paired gate: the actor states of the envs the incumbent or a frozen candidate acts in
+        "acting_pi_states": None if acting is None else tuple(s.cpu().clone() for s in acting),
         "env": env_snapshot,
         "env_reason": env_reason,
         # VecNormalize's running discounted returns are not in its pickle (SB3 drops them)
@@ -179,6 +182,8 @@ def restore_run_state(model: RiskAwareOnPolicyAlgorithm, state: dict[str, Any], 
         if state["rnn_states"] is not None:
             rnn = state["rnn_states"]
             model._last_rnn_states = type(rnn)(*(tuple(s.to(model.device) for s in part) for part in rnn))
+        if state.get("acting_pi_states") is not None:  # absent from checkpoints written before it existed
+            model._acting_pi_states = tuple(s.to(model.device) for s in state["acting_pi_states"])  # type: ignore[attr-defined]
     else:
         warnings.warn(
             f"{source}: the environment was not saved ({state['env_reason']}); its episodes restart at the resume, "
@@ -189,6 +194,8 @@ def restore_run_state(model: RiskAwareOnPolicyAlgorithm, state: dict[str, Any], 
         # SB3's _setup_learn resets the env when _last_obs is None; the recurrent states restart with it
         model._last_obs = None  # type: ignore[assignment]
         model._last_rnn_states = None
+        if hasattr(model, "_acting_pi_states"):
+            model._acting_pi_states = None  # type: ignore[attr-defined]
         if model.env is not None and model.seed is not None:
             # Fresh, reproducible episodes: not the run's first ones again
             model.env.seed(int(model.seed) + int(model.num_timesteps))

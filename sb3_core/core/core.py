@@ -547,18 +547,19 @@ class CORE(RiskAwareOnPolicyAlgorithm):
                 noise = np.stack([getattr(rng, draw)(self._noise_size) for rng in self._noise_rngs])
                 noise_t = th.as_tensor(noise, dtype=th.float32, device=self.device)
 
-        # One forward pass per actor. The working actor steps on every env, whoever acts: the buffer stores its own
-        # recurrent states, because the update re-runs its recurrence from them (a state the incumbent's or a frozen
-        # candidate's LSTM computed would condition the working actor on another network's memory). The incumbent
-        # and a frozen candidate step from their own states, kept for acting only. A candidate that is the working
-        # actor itself (no update since it was taken) shares its pass, with the pair noise on its scored rows
-        working_pass = self.policy.actor_step(obs, rnn_states.pi, episode_starts)
+        # One forward pass per actor. A recurrent working actor steps on every env, whoever acts: the buffer
+        # stores its own states, because the update re-runs its recurrence from them (a state the incumbent's or a
+        # frozen candidate's LSTM computed would condition the working actor on another network's memory). The
+        # incumbent and a frozen candidate step from their own states, kept for acting only. A candidate that is the
+        # working actor itself (no update since it was taken) shares its pass, with the pair noise on its scored rows
         sides = (
             (INCUMBENT, incumbent),
             (CANDIDATE, self.policy if self._candidate_is_working else candidate),
             (WORKING, self.policy),
         )
-        passes: dict[int, tuple[Distribution, tuple[th.Tensor, ...]]] = {id(self.policy): working_pass}
+        passes: dict[int, tuple[Distribution, tuple[th.Tensor, ...]]] = {}
+        if self.policy.is_recurrent:
+            passes[id(self.policy)] = self.policy.actor_step(obs, rnn_states.pi, episode_starts)
         actions: th.Tensor | None = None
         log_probs: th.Tensor | None = None
         pi_state: tuple[th.Tensor, ...] | None = None
@@ -567,7 +568,8 @@ class CORE(RiskAwareOnPolicyAlgorithm):
             if not acts_here.any():
                 continue
             if id(policy) not in passes:
-                passes[id(policy)] = policy.actor_step(obs, acting_states, episode_starts)
+                states = rnn_states.pi if policy is self.policy else acting_states
+                passes[id(policy)] = policy.actor_step(obs, states, episode_starts)
             dist, state = passes[id(policy)]
             if role == WORKING:
                 side_actions = dist.get_actions()  # the working actor's own noise (gSDE: its own matrices)
@@ -590,7 +592,8 @@ class CORE(RiskAwareOnPolicyAlgorithm):
             self.rollout_buffer.actor_weights[self.rollout_buffer.pos] = roles != INCUMBENT
         self._acting_pi_states = pi_state
         actions = actions.reshape((-1, *(self.action_space.shape or ())))
-        return actions, values, log_probs, RNNStates(working_pass[1], vf_state)
+        working_states = passes[id(self.policy)][1] if self.policy.is_recurrent else pi_state
+        return actions, values, log_probs, RNNStates(working_states, vf_state)
 
     def _acting_states(self, working_states: tuple[th.Tensor, ...]) -> tuple[th.Tensor, ...]:
         """The actor states each env acts from: its acting policy's own (the incumbent's, or a frozen candidate's),
