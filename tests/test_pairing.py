@@ -644,6 +644,41 @@ def test_the_buffer_keeps_the_working_actors_own_states_whoever_acts() -> None:
     assert checked and all(checked)
 
 
+def test_separate_gate_every_2_stores_the_working_copys_own_states() -> None:
+    # Separate mode with gate_every > 1: the committed policy collects the rollouts while the working copy, one
+    # update ahead, is what the update moves; the buffer holds the working copy's states
+    model = CORE(
+        "MlpLstmPolicy",
+        make_vec_env("Pendulum-v1", n_envs=2, seed=0),
+        **{**SMALL, "n_steps": 64, "chunk_len": 16},
+        gate_mode="separate",
+        gate_every=2,
+        gate_horizon=20,
+        gate_kwargs=dict(n_seeds=2),
+    )
+    checked = []
+    original = CORE.train
+
+    def spy(self):
+        buf = self.rollout_buffer
+        for env in range(2):
+            stored = list(buf.pi_states[:, :, :, env : env + 1])
+            np.testing.assert_allclose(_replayed_states(self.policy, buf, env), stored, atol=1e-6)
+            committed = self._acting[0] if self._acting is not None else None
+            if committed is not None and not _same(
+                list(committed.actor_parameters()), list(self.policy.actor_parameters())
+            ):
+                checked.append(not np.allclose(_replayed_states(committed, buf, env), stored, atol=1e-6))
+        return original(self)
+
+    CORE.train = spy  # type: ignore[method-assign]
+    try:
+        model.learn(64 * 2 * 6)
+    finally:
+        CORE.train = original  # type: ignore[method-assign]
+    assert checked and all(checked)
+
+
 def test_a_non_finite_update_after_a_decision_does_not_stop_the_gate() -> None:
     # An update rolled back as non-finite in an iteration that also decided: the next candidate's pairs must still
     # start (the decided candidate was once kept, and no pair ever ran again)
