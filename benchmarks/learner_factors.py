@@ -15,11 +15,12 @@ import os
 from concurrent.futures import ProcessPoolExecutor, as_completed
 from typing import Any
 
+from diagnostic_models import SeededEpisodesCORE, TwinEpisodesCORE
 from learner_parity import LANES, VARIANTS, cached_run, run_one, summary
 from rl_zoo3.utils import linear_schedule
 
-#: factor name -> (base method, CORE kwargs on top of the zoo's settings)
-FACTORS: dict[str, tuple[str, dict[str, Any]]] = {
+#: factor name -> (base method, CORE kwargs on top of the zoo's settings[, the CORE subclass to train])
+FACTORS: dict[str, tuple[str, dict[str, Any]] | tuple[str, dict[str, Any], type]] = {
     "defaults": ("core_no_gate", {}),
     "no_robust": ("core_no_gate_no_robust", {}),
     "chunk_len_8": ("core_no_gate", {"chunk_len": 8}),
@@ -179,6 +180,11 @@ FACTORS: dict[str, tuple[str, dict[str, Any]]] = {
     # the steps with whole 200-step episodes; 20% and 10% with H = 100 and 50)
     "gate_horizon_100": ("core", {"gate_horizon": 100}),
     "gate_horizon_50": ("core", {"gate_horizon": 50}),
+    # Diagnostics (pendulum lanes, no gate): every episode of envs 2i and 2i + 1 starts from one seed, as pair
+    # members' do (one initial state, one shift condition, each env its own noise); the control restarts every env
+    # with a seed of its own at the same steps (see diagnostic_models.py)
+    "diag_twin_episodes": ("core_lane_no_gate", {}, TwinEpisodesCORE),
+    "diag_seeded_episodes": ("core_lane_no_gate", {}, SeededEpisodesCORE),
 }
 
 
@@ -202,14 +208,14 @@ def main() -> None:
             for seed in args.seeds:
                 for name in ["recurrent_ppo", *(f"factor_{f}" for f in args.factors)]:
                     path = os.path.join(args.out, "runs", f"{lane}-{variant}-{name}-seed{seed}.json")
-                    method, overrides = (
-                        ("recurrent_ppo", {}) if name == "recurrent_ppo" else FACTORS[name[len("factor_") :]]
-                    )
+                    entry = ("recurrent_ppo", {}) if name == "recurrent_ppo" else FACTORS[name[len("factor_") :]]
+                    method, overrides, algo = entry[0], entry[1], entry[2] if len(entry) > 2 else None
                     record = cached_run(path, lane, variant, method, overrides)
                     if record is not None:
                         records.append(record)
                     elif name != "recurrent_ppo":
-                        jobs.append((lane, variant, method, seed, eval_seeds, args.out, args.budget, overrides, name))
+                        job = (lane, variant, method, seed, eval_seeds, args.out, args.budget, overrides, name, algo)
+                        jobs.append(job)
     print(f"{len(records)} runs found, {len(jobs)} to run", flush=True)
     with ProcessPoolExecutor(max_workers=args.workers) as pool:
         futures = [pool.submit(run_one, *job) for job in jobs]

@@ -231,8 +231,10 @@ def run_one(
     budget: int | None = None,
     overrides: dict[str, Any] | None = None,
     label: str | None = None,
+    algo: type | None = None,
 ) -> dict[str, Any]:
-    """Train one run and score it; ``overrides`` change CORE's kwargs (``label`` names the variant)."""
+    """Train one run and score it; ``overrides`` change CORE's kwargs (``label`` names the variant, ``algo`` is a
+    CORE subclass to train instead)."""
     import torch as th
 
     th.set_num_threads(1)
@@ -241,7 +243,7 @@ def run_one(
 
     from sb3_core import matched_evaluate
 
-    env_id, env, model, zoo, kwargs, dropped = build_run(lane, variant, method, seed, overrides)
+    env_id, env, model, zoo, kwargs, dropped = build_run(lane, variant, method, seed, overrides, algo=algo)
     label = label or method
     budget = int(budget or zoo["n_timesteps"])
     start = time.perf_counter()
@@ -267,6 +269,7 @@ def run_one(
         "method": label,
         "base_method": method,
         "overrides": {k: repr(v) for k, v in (overrides or {}).items()},
+        "algo": type(model).__name__,
         "seed": seed,
         "budget": budget,
         "num_timesteps": int(model.num_timesteps),
