@@ -611,6 +611,31 @@ def _replayed_states(policy, buf, env: int) -> list[np.ndarray]:
     return replayed
 
 
+def _assert_buffer_holds_working_states(model: CORE, hook: str, acting_networks, timesteps: int) -> None:
+    """Train ``model``; before each call of ``CORE.<hook>`` replay the working actor's LSTM over the rollout and
+    find every stored chunk-start state, and check that where another network acted (``acting_networks(model)``:
+    one per env, or None), its own states would differ."""
+    checked = []
+    original = getattr(CORE, hook)
+
+    def spy(self, *args):
+        buf = self.rollout_buffer
+        for env, acting in enumerate(acting_networks(self)):
+            stored = list(buf.pi_states[:, :, :, env : env + 1])
+            np.testing.assert_allclose(_replayed_states(self.policy, buf, env), stored, atol=1e-6)
+            if acting is not None and not _same(list(acting.actor_parameters()), list(self.policy.actor_parameters())):
+                # Another network acted here: its own states would not have been the working actor's
+                checked.append(not np.allclose(_replayed_states(acting, buf, env), stored, atol=1e-6))
+        return original(self, *args)
+
+    setattr(CORE, hook, spy)
+    try:
+        model.learn(timesteps)
+    finally:
+        setattr(CORE, hook, original)
+    assert checked and all(checked)
+
+
 def test_the_buffer_keeps_the_working_actors_own_states_whoever_acts() -> None:
     # The update re-runs the working actor's recurrence from the states stored at chunk starts. Where the incumbent
     # (envs 0 and 2) or a frozen candidate acted, they must still be the working actor's own: replaying its LSTM
@@ -622,26 +647,10 @@ def test_the_buffer_keeps_the_working_actors_own_states_whoever_acts() -> None:
         **{**SMALL, "n_steps": 64, "chunk_len": 16},
         gate_kwargs=dict(n_seeds=2, **ALWAYS_PROMOTE),
     )
-    checked = []
-    original = CORE._judge_pairs
-
-    def spy(self, critic):
-        buf, (incumbent, candidate) = self.rollout_buffer, self._acting
-        for env in range(4):
-            stored = list(buf.pi_states[:, :, :, env : env + 1])
-            np.testing.assert_allclose(_replayed_states(self.policy, buf, env), stored, atol=1e-6)
-            acting = incumbent if env % 2 == 0 else candidate
-            if not _same(list(acting.actor_parameters()), list(self.policy.actor_parameters())):
-                # Another network acted here: its own states would not have been the working actor's
-                checked.append(not np.allclose(_replayed_states(acting, buf, env), stored, atol=1e-6))
-        return original(self, critic)
-
-    CORE._judge_pairs = spy  # type: ignore[method-assign]
-    try:
-        model.learn(64 * 4 * 4)
-    finally:
-        CORE._judge_pairs = original  # type: ignore[method-assign]
-    assert checked and all(checked)
+    # _judge_pairs runs after the rollout, before the update: incumbent on even envs, candidate on odd ones
+    _assert_buffer_holds_working_states(
+        model, "_judge_pairs", lambda m: [m._acting[env % 2] for env in range(4)], 64 * 4 * 4
+    )
 
 
 def test_separate_gate_every_2_stores_the_working_copys_own_states() -> None:
@@ -656,27 +665,8 @@ def test_separate_gate_every_2_stores_the_working_copys_own_states() -> None:
         gate_horizon=20,
         gate_kwargs=dict(n_seeds=2),
     )
-    checked = []
-    original = CORE.train
-
-    def spy(self):
-        buf = self.rollout_buffer
-        for env in range(2):
-            stored = list(buf.pi_states[:, :, :, env : env + 1])
-            np.testing.assert_allclose(_replayed_states(self.policy, buf, env), stored, atol=1e-6)
-            committed = self._acting[0] if self._acting is not None else None
-            if committed is not None and not _same(
-                list(committed.actor_parameters()), list(self.policy.actor_parameters())
-            ):
-                checked.append(not np.allclose(_replayed_states(committed, buf, env), stored, atol=1e-6))
-        return original(self)
-
-    CORE.train = spy  # type: ignore[method-assign]
-    try:
-        model.learn(64 * 2 * 6)
-    finally:
-        CORE.train = original  # type: ignore[method-assign]
-    assert checked and all(checked)
+    committed = lambda m: [None if m._acting is None else m._acting[0]] * 2  # noqa: E731
+    _assert_buffer_holds_working_states(model, "train", committed, 64 * 2 * 6)
 
 
 def test_a_non_finite_update_after_a_decision_does_not_stop_the_gate() -> None:

@@ -532,7 +532,6 @@ class CORE(RiskAwareOnPolicyAlgorithm):
         self._step_critic_latent = latent
         values = self.policy.value_from_latent(latent)
         roles = self._pairs.acting_roles()
-        acting_states = self._acting_states(rnn_states.pi)
         # The pair noise is drawn while some env runs a scored episode: every env then draws its pair's noise, used
         # or not, so that both members stay in step (a stream starts anew with each scored episode)
         if (roles != WORKING).any():
@@ -568,7 +567,7 @@ class CORE(RiskAwareOnPolicyAlgorithm):
             if not acts_here.any():
                 continue
             if id(policy) not in passes:
-                states = rnn_states.pi if policy is self.policy else acting_states
+                states = rnn_states.pi if policy is self.policy else self._acting_states(rnn_states.pi)
                 passes[id(policy)] = policy.actor_step(obs, states, episode_starts)
             dist, state = passes[id(policy)]
             if role == WORKING:
@@ -600,11 +599,7 @@ class CORE(RiskAwareOnPolicyAlgorithm):
         of the same shape as the working actor's. A scored episode starts at a reset, where the state is zeroed,
         so envs that begin one need nothing carried over."""
         carried = self._acting_pi_states
-        if (
-            carried is None
-            or len(carried) != len(working_states)
-            or any(c.shape != w.shape for c, w in zip(carried, working_states, strict=True))
-        ):
+        if carried is None or [c.shape for c in carried] != [w.shape for w in working_states]:
             carried = tuple(th.zeros_like(w) for w in working_states)
         return carried
 
@@ -615,9 +610,15 @@ class CORE(RiskAwareOnPolicyAlgorithm):
         current one); its copy was synced at the start of the rollout. As in the paired rollout, the buffer
         stores the working copy's own recurrent states, and the committed policy acts from its own."""
         assert self._acting is not None
-        committed_states = self._acting_states(rnn_states.pi)
-        dist, self._acting_pi_states = self._acting[0].actor_step(obs, committed_states, episode_starts)
-        _, pi_state = self.policy.actor_step(obs, rnn_states.pi, episode_starts)
+        dist, self._acting_pi_states = self._acting[0].actor_step(
+            obs, self._acting_states(rnn_states.pi), episode_starts
+        )
+        # The working copy's pass only carries its recurrence (a feed-forward policy has none)
+        pi_state = (
+            self.policy.actor_step(obs, rnn_states.pi, episode_starts)[1]
+            if self.policy.is_recurrent
+            else self._acting_pi_states
+        )
         latent, vf_state = self.policy.critic_step(obs, rnn_states.vf, episode_starts)
         actions = dist.get_actions()
         log_probs = dist.log_prob(actions)
