@@ -180,6 +180,9 @@ FACTORS: dict[str, tuple[str, dict[str, Any]] | tuple[str, dict[str, Any], type]
     # the steps with whole 200-step episodes; 20% and 10% with H = 100 and 50)
     "gate_horizon_100": ("core", {"gate_horizon": 100}),
     "gate_horizon_50": ("core", {"gate_horizon": 50}),
+    # The incumbent's side of each pair replayed from its own scored episodes of earlier rollouts: no env acts with
+    # theta_k, and no episode start repeats another within a rollout (gate_pairing="replay")
+    "gate_replay": ("core", {"gate_pairing": "replay"}),
     # Diagnostics (pendulum lanes, no gate): every episode of envs 2i and 2i + 1 starts from one seed, as pair
     # members' do (one initial state, one shift condition, each env its own noise); the control restarts every env
     # with a seed of its own at the same steps (see diagnostic_models.py)

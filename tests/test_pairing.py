@@ -16,7 +16,7 @@ from stable_baselines3.common.vec_env import DummyVecEnv, VecNormalize
 import sb3_core.envs  # noqa: F401  (registers the lanes)
 from sb3_core import CORE
 from sb3_core.common.gate import GateDecision, get_gate_profile, has_evidence, no_evidence_decision
-from sb3_core.common.pairing import CANDIDATE, INCUMBENT, WORKING, MatchedPairs
+from sb3_core.common.pairing import CANDIDATE, INCUMBENT, WORKING, MatchedPairs, ReplayedPairs
 
 LANE = "sb3_core/CartPoleNoVel-Shift-v0"
 SMALL = dict(n_steps=32, batch_size=64, n_epochs=2, seed=0, policy_kwargs=dict(rnn_hidden_size=16))
@@ -173,6 +173,141 @@ def test_unmatched_first_observations_are_counted() -> None:
     assert pairs.take().unmatched == 1
 
 
+def _finish_window(pairs: MatchedPairs, rewards: list[float], pos: int = 0) -> None:
+    """Every env ends its episode at step ``pos`` with the given reward."""
+    pairs.step(pos, np.array(rewards), np.ones(len(rewards), dtype=bool))
+
+
+def test_replayed_pairs_replay_the_incumbents_record_by_hand() -> None:
+    pairs = ReplayedPairs(n_envs=4, n_steps=2, seed=0, quota=2)
+    # The first candidate: no record yet, so live pairs as in MatchedPairs
+    live = pairs.matched_reset()
+    assert live[0] == live[1] and live[2] == live[3]
+    assert pairs.acting_roles().tolist() == [INCUMBENT, CANDIDATE, INCUMBENT, CANDIDATE]
+    pairs.begin_rollout()
+    _finish_window(pairs, [1.0, 2.0, 3.0, 5.0])
+    assert pairs.quota_met
+    first = pairs.take()
+    np.testing.assert_allclose(first.incumbent_returns, [1.0, 3.0])
+    np.testing.assert_allclose(first.candidate_returns, [2.0, 5.0])
+    assert pairs.n_complete == 0  # taken pairs are not returned twice
+    pairs.settle("candidate")  # promoted: the candidate's two episodes (seeds live[1], live[3]) are the record
+    pairs.restart()
+
+    # The next candidate replays them on envs 0 and 2, and begins fresh seeds on envs 1 and 3; no env acts
+    # with theta_k
+    seeds = pairs.matched_reset()
+    assert [seeds[0], seeds[2]] == [live[1], live[3]]
+    assert len({seeds[1], seeds[3], live[0], live[2]}) == 4
+    assert pairs.acting_roles().tolist() == [CANDIDATE] * 4
+    pairs.begin_rollout()
+    _finish_window(pairs, [4.0, 7.0, 1.0, 8.0])
+    # A replay is complete when it ends: two pairs against the recorded returns 2 and 5
+    taken = pairs.take()
+    assert taken.seeds == [live[1], live[3]]
+    np.testing.assert_allclose(taken.incumbent_returns, [2.0, 5.0])
+    np.testing.assert_allclose(taken.candidate_returns, [4.0, 1.0])
+
+    # A rollback keeps theta_k's record; the next candidate has no entry left unreplayed only after two
+    pairs.settle("kept")
+    pairs.restart()
+    again = pairs.matched_reset()
+    assert [again[0], again[2]] == [live[1], live[3]]  # the record holds two entries: both replayed again
+
+    # Promoted: fresh episodes first, so the next candidate meets new seeds
+    pairs.begin_rollout()
+    _finish_window(pairs, [6.0, 9.0, 6.0, 10.0])
+    pairs.take()
+    pairs.settle("candidate")
+    pairs.restart()
+    fresh_first = pairs.matched_reset()
+    assert [fresh_first[0], fresh_first[2]] == [again[1], again[3]]
+    pairs.begin_rollout()
+    _finish_window(pairs, [0.0] * 4)
+    np.testing.assert_allclose(pairs.take().incumbent_returns, [9.0, 10.0])
+
+
+def test_replayed_pairs_rotate_through_the_record_and_go_live_when_it_runs_out() -> None:
+    pairs = ReplayedPairs(n_envs=4, n_steps=2, seed=1, quota=2)
+    pairs.matched_reset()
+    pairs.begin_rollout()
+    _finish_window(pairs, [1.0] * 4)
+    pairs.take()
+    pairs.settle("candidate")  # a record of 2 entries
+    pairs.restart()
+    # One slot: the record's first entry; a blend then leaves theta_k without a record
+    pairs.matched_reset()
+    pairs.begin_rollout()
+    _finish_window(pairs, [1.0] * 4)
+    pairs.take()
+    pairs.settle("new")
+    pairs.restart()
+    pairs.matched_reset()
+    assert pairs.acting_roles().tolist() == [INCUMBENT, CANDIDATE, INCUMBENT, CANDIDATE]
+    with pytest.raises(ValueError, match="incumbent"):
+        pairs.settle("promote")
+
+
+def test_replayed_pairs_rotate_after_a_rollback() -> None:
+    pairs = ReplayedPairs(n_envs=2, n_steps=2, seed=2, quota=1)
+    for _ in range(2):  # two promoted candidates: a record of a replay and a fresh episode
+        pairs.matched_reset()
+        pairs.begin_rollout()
+        _finish_window(pairs, [1.0, 1.0])
+        pairs.take()
+        pairs.settle("candidate")
+        pairs.restart()
+    record = [e.seed for e in pairs._record]
+    assert len(record) == 2
+    assert pairs.matched_reset()[0] == record[0]
+    pairs.begin_rollout()
+    _finish_window(pairs, [1.0, 1.0])
+    pairs.take()
+    pairs.settle("kept")  # rolled back: the next candidate starts at the entry this one did not replay
+    pairs.restart()
+    assert pairs.matched_reset()[0] == record[1]
+
+
+def test_a_window_for_the_gate_alone_replays_on_both_envs() -> None:
+    pairs = ReplayedPairs(n_envs=4, n_steps=2, seed=0, quota=4)
+    live = pairs.matched_reset()
+    pairs.begin_rollout()
+    _finish_window(pairs, [1.0, 2.0, 3.0, 4.0])
+    live += pairs.matched_reset()  # a second live window (the quota is 4)
+    _finish_window(pairs, [1.0, 2.0, 3.0, 4.0], pos=1)
+    pairs.take()
+    pairs.settle("candidate")
+    pairs.restart()
+    assert pairs.pairs_per_window(scoring_only=True) == 4 and pairs.pairs_per_window() == 2
+    seeds = pairs.matched_reset(scoring_only=True)
+    assert set(seeds) <= set(live) and len(set(seeds)) == 4
+    pairs.begin_rollout()
+    _finish_window(pairs, [0.0] * 4)
+    assert pairs.quota_met and pairs.n_complete == 4
+
+
+def test_sequential_replays_alternate_with_fresh_episodes() -> None:
+    pairs = ReplayedPairs(n_envs=1, n_steps=8, seed=0, quota=2)
+    (seed,) = pairs.matched_reset()
+    pairs.begin_rollout()
+    assert pairs.step(0, np.array([1.0]), np.array([True])) == seed  # a live pair: the candidate's twin
+    second = pairs.step(1, np.array([3.0]), np.array([True]))
+    assert pairs.step(2, np.array([1.0]), np.array([True])) == second
+    assert pairs.step(3, np.array([5.0]), np.array([True])) is None  # two pairs: the quota
+    pairs.take()
+    pairs.settle("candidate")
+    pairs.restart()
+    assert pairs.matched_reset() == [seed] and pairs.roles.tolist() == [CANDIDATE]  # the replay
+    fresh = pairs.step(4, np.array([2.0]), np.array([True]))
+    assert fresh not in (None, seed, second) and pairs.roles.tolist() == [CANDIDATE]
+    assert pairs.step(5, np.array([0.0]), np.array([True])) == second  # the next unit replays the next entry
+    pairs.step(6, np.array([4.0]), np.array([True]))
+    taken = pairs.take()
+    assert taken.seeds == [seed, second]
+    np.testing.assert_allclose(taken.incumbent_returns, [3.0, 5.0])
+    np.testing.assert_allclose(taken.candidate_returns, [2.0, 4.0])
+
+
 def test_no_evidence_decision_falls_back_to_the_surrogate() -> None:
     assert no_evidence_decision(0.3) == GateDecision.PROMOTE
     assert no_evidence_decision(0.0) == GateDecision.MONITOR
@@ -229,6 +364,51 @@ def test_pairs_meet_the_same_episodes_with_the_same_noise() -> None:
     np.testing.assert_array_equal(obs[:first, 0], obs[:first, 1])
     np.testing.assert_array_equal(actions[:first, 0], actions[:first, 1])
     assert not np.array_equal(obs[:, 0], obs[:, 2])
+
+
+@pytest.mark.parametrize("use_sde", [False, True])
+def test_replays_meet_their_recorded_episodes_and_theta_k_never_acts(use_sde) -> None:
+    # With a zero learning rate every candidate equals its incumbent: a replay (the same seed, the same noise
+    # stream, gSDE matrices redrawn from the episode's start) must give its recorded episode's return exactly,
+    # in another rollout than the one that recorded it
+    lane = "sb3_core/PendulumNoVel-Shift-v0" if use_sde else LANE
+    model = CORE(
+        "MlpLstmPolicy",
+        make_vec_env(lane, n_envs=4, seed=0),
+        **{**SMALL, "n_steps": 64},
+        learning_rate=lambda _: 0.0,
+        gate_pairing="replay",
+        gate_kwargs=dict(n_seeds=2),
+        gate_final_decision=False,
+        use_sde=use_sde,
+        sde_sample_freq=3,
+    )
+    recorder = Recorder()
+    roles: list[np.ndarray] = []
+    act = model._act
+
+    def spy(*args, **kwargs):
+        if model._pairs is not None and model._candidate is not None:
+            roles.append(model._pairs.acting_roles())
+        return act(*args, **kwargs)
+
+    model._act = spy
+    model.learn(3072 if use_sde else 1024, callback=recorder)
+    replayed = recorder.records[1:]  # the first decision's pairs are live
+    assert len(replayed) >= 1
+    for record in replayed:
+        assert record.candidate_mean_return == record.incumbent_mean_return
+        assert record.base_score == 0.0 and record.reason == "no_evidence" and record.unmatched_pairs == 0
+    # theta_k acted only in the first candidate's live pairs
+    first_decision = next(i for i, r in enumerate(roles) if not (r == INCUMBENT).any() and (r != WORKING).any())
+    assert not any((r == INCUMBENT).any() for r in roles[first_decision:])
+
+
+def test_replay_needs_common_noise() -> None:
+    with pytest.raises(ValueError, match="gate_common_noise"):
+        CORE("MlpLstmPolicy", make_vec_env(LANE, n_envs=2), gate_pairing="replay", gate_common_noise=False)
+    with pytest.raises(ValueError, match="gate_pairing"):
+        CORE("MlpLstmPolicy", make_vec_env(LANE, n_envs=2), gate_pairing="live")
 
 
 def test_without_common_noise_pairs_share_only_their_reset() -> None:

@@ -48,7 +48,7 @@ class PairSet:
         return len(self.seeds)
 
 
-@dataclass
+@dataclass(eq=False)
 class _Episode:
     """A scored episode in progress or done."""
 
@@ -60,6 +60,10 @@ class _Episode:
     u_sum: float = 0.0
     done: bool = False
     first_obs: Any = None
+    # ReplayedPairs: the incumbent's side of the pair a candidate episode belongs to (a live episode or a recorded
+    # one), and whether the episode began a seed of its own (a fresh one, not a replay)
+    partner: _Episode | None = None
+    fresh: bool = False
 
 
 @dataclass
@@ -92,6 +96,7 @@ class MatchedPairs:
     _reset_pending: bool = field(init=False, default=True)
     _free_reset_pending: bool = field(init=False, default=False)
     _freed: bool = field(init=False, default=False)  # this candidate's free reset has happened
+    _scoring_only: bool = field(init=False, default=False)  # the current window's episodes serve the gate alone
 
     def __post_init__(self) -> None:
         if self.n_envs < 1:
@@ -169,6 +174,7 @@ class MatchedPairs:
     def restart(self) -> None:
         """A new candidate: drop every pair so far (they judged another policy); reset the envs next rollout."""
         self._episodes = []
+        self._owner.fill(-1)  # no step belongs to a dropped episode
         self._reset_pending = True
         self._free_reset_pending = False
         self._freed = False
@@ -177,6 +183,14 @@ class MatchedPairs:
 
     def begin_rollout(self) -> None:
         self._owner.fill(-1)
+
+    def settle(self, incumbent: str) -> None:
+        """After a decision, which policy theta_k is now: ``"candidate"`` (promoted), ``"kept"`` (monitor or
+        rollback) or ``"new"`` (a blend, a policy that has not acted). Live pairs keep no record: nothing to do."""
+
+    def pairs_per_window(self, scoring_only: bool = False) -> int:
+        """Pairs one matched reset scores when every slot completes (a sequential unit: one pair)."""
+        return self.n_slots
 
     def _keep(self, pairs: list[int]) -> None:
         """Keep only the given pairs (re-indexing the steps they own in this rollout)."""
@@ -189,26 +203,35 @@ class MatchedPairs:
         self._owner = new_index[self._owner]
         self._episodes = kept
 
-    def matched_reset(self) -> list[int]:
+    def matched_reset(self, scoring_only: bool = False) -> list[int]:
         """Reset seeds for all envs at once; pair members get the same one, unpaired envs one of their own.
 
         Scoring starts with the episodes this reset begins; complete pairs of the same candidate are kept,
         unfinished ones are dropped (their episodes are cut by the reset).
+
+        :param scoring_only: the episodes serve the gate alone (the final decision); see :class:`ReplayedPairs`
         """
         self._reset_pending = False
         self._keep(self._complete())
+        self._scoring_only = scoring_only
         seeds = []
         if self.sequential:
-            self.roles[0] = INCUMBENT
-            seed = self._draw()
-            self._episodes += [_Episode(0, INCUMBENT, seed), _Episode(0, CANDIDATE, seed)]
-            return [seed]
+            first, _ = self._new_unit(0, 0)
+            self.roles[0] = first.role
+            return [first.seed]
         for slot in range(self.n_slots):
-            seed = self._draw()
-            seeds += [seed, seed]
-            self._episodes += [_Episode(2 * slot, INCUMBENT, seed), _Episode(2 * slot + 1, CANDIDATE, seed)]
+            first, second = self._new_unit(2 * slot, 2 * slot + 1)
+            seeds += [first.seed, second.seed]
         seeds += [self._draw() for _ in range(self.n_envs - 2 * self.n_slots)]
         return seeds
+
+    def _new_unit(self, first_env: int, second_env: int) -> tuple[_Episode, _Episode]:
+        """Append the two scored episodes of a new unit (here a pair: the incumbent's and the candidate's, one
+        seed); with one env, the second starts when the first ends."""
+        seed = self._draw()
+        unit = (_Episode(first_env, INCUMBENT, seed), _Episode(second_env, CANDIDATE, seed))
+        self._episodes += unit
+        return unit
 
     def free_reset(self) -> list[int]:
         """Reset seeds for all envs at once, every env its own (no pair is scored until the next candidate)."""
@@ -261,14 +284,13 @@ class MatchedPairs:
         if not dones[0] or not self._episodes or self.quota_met:
             return None
         if not self._episodes[-1].done:
-            # The incumbent's episode ended: its twin, the candidate's, starts with the same seed
-            self.roles[0] = CANDIDATE
+            # The unit's first episode ended (a pair: the incumbent's): its second starts (the candidate's twin)
+            self.roles[0] = self._episodes[-1].role
             return self._episodes[-1].seed
-        # A pair is complete: the next one starts
-        seed = self._draw()
-        self._episodes += [_Episode(0, INCUMBENT, seed), _Episode(0, CANDIDATE, seed)]
-        self.roles[0] = INCUMBENT
-        return seed
+        # A unit is complete: the next one starts
+        first, _ = self._new_unit(0, 0)
+        self.roles[0] = first.role
+        return first.seed
 
     def add_uncertainty(self, uncertainty: np.ndarray) -> None:
         """Add the rollout's per-step uncertainty, (n_steps, n_envs), to the scored episodes its steps belong to."""
@@ -284,23 +306,28 @@ class MatchedPairs:
         incumbent = [self._episodes[2 * j] for j in complete]
         candidate = [self._episodes[2 * j + 1] for j in complete]
         self._keep([j for j in range(len(self._episodes) // 2) if j not in complete])
+        return _pair_set(incumbent, candidate)
 
-        def returns(side: list[_Episode]) -> np.ndarray:
-            return np.array([e.ret for e in side], dtype=np.float64)
 
-        def mean_u(side: list[_Episode]) -> np.ndarray:
-            return np.array([e.u_sum / max(1, e.steps) for e in side], dtype=np.float64)
+def _pair_set(incumbent: list[_Episode], candidate: list[_Episode]) -> PairSet:
+    """The arrays of the pairs (incumbent[i], candidate[i])."""
 
-        return PairSet(
-            candidate_returns=returns(candidate),
-            incumbent_returns=returns(incumbent),
-            candidate_uncertainty=mean_u(candidate),
-            incumbent_uncertainty=mean_u(incumbent),
-            candidate_lengths=np.array([e.steps for e in candidate], dtype=np.int64),
-            incumbent_lengths=np.array([e.steps for e in incumbent], dtype=np.int64),
-            seeds=[e.seed for e in incumbent],
-            unmatched=sum(not _same(a.first_obs, b.first_obs) for a, b in zip(incumbent, candidate, strict=True)),
-        )
+    def returns(side: list[_Episode]) -> np.ndarray:
+        return np.array([e.ret for e in side], dtype=np.float64)
+
+    def mean_u(side: list[_Episode]) -> np.ndarray:
+        return np.array([e.u_sum / max(1, e.steps) for e in side], dtype=np.float64)
+
+    return PairSet(
+        candidate_returns=returns(candidate),
+        incumbent_returns=returns(incumbent),
+        candidate_uncertainty=mean_u(candidate),
+        incumbent_uncertainty=mean_u(incumbent),
+        candidate_lengths=np.array([e.steps for e in candidate], dtype=np.int64),
+        incumbent_lengths=np.array([e.steps for e in incumbent], dtype=np.int64),
+        seeds=[e.seed for e in incumbent],
+        unmatched=sum(not _same(a.first_obs, b.first_obs) for a, b in zip(incumbent, candidate, strict=True)),
+    )
 
 
 def _row(observations: Any, index: int) -> Any:
@@ -315,3 +342,102 @@ def _same(a: Any, b: Any) -> bool:
     if isinstance(a, dict):
         return all(np.array_equal(a[k], b[k]) for k in a)
     return bool(np.array_equal(a, b))
+
+
+@dataclass
+class ReplayedPairs(MatchedPairs):
+    """Matched pairs whose incumbent side is replayed from its record: no env acts with theta_k.
+
+    theta_k's scored episodes are kept (their seeds, returns, uncertainty and first observations). Each pair slot
+    runs a unit of two of the candidate's episodes: on one env it replays a recorded episode of theta_k (the same
+    reset seed and the same action-noise stream, so the two meet the same initial state, shift condition and
+    noise), and on the other it begins a seed of its own. The replay and its recorded episode are a pair of Eq. 6.
+    When the candidate is promoted, its complete scored episodes become the record (its fresh ones first, so the
+    next candidate meets new seeds); on a monitor or a rollback theta_k's record stays, and the next candidate
+    replays the entries this one did not.
+
+    Every scored episode is then the candidate's, so within a rollout no episode start repeats another and no step
+    is acted by theta_k; when the candidate is the working actor (an update's first rollout), every step of the
+    rollout is on-policy. The two sides of a pair run in different rollouts, under VecNormalize statistics that
+    may have moved in between (the raw returns are compared).
+
+    A unit is a live pair (theta_k acts, as in :class:`MatchedPairs`) where the record holds no entry this
+    candidate has not replayed: the first candidate, or after a blend (``settle("new")``). Each entry is replayed
+    at most once per candidate (two replays of one seed by one policy with one noise stream would be the same
+    episode twice). A window that serves the gate alone (``scoring_only``) replays on both envs of a unit.
+    """
+
+    _record: list[_Episode] = field(init=False, default_factory=list)
+    _record_start: int = field(init=False, default=0)  # where the next candidate starts in the record (rotation)
+    _replays: int = field(init=False, default=0)  # record entries the current candidate has taken
+
+    def _next_recorded(self) -> _Episode | None:
+        if self._replays >= len(self._record):
+            return None
+        entry = self._record[(self._record_start + self._replays) % len(self._record)]
+        self._replays += 1
+        return entry
+
+    def _new_unit(self, first_env: int, second_env: int) -> tuple[_Episode, _Episode]:
+        recorded = self._next_recorded()
+        if recorded is None:
+            incumbent, candidate = super()._new_unit(first_env, second_env)
+            candidate.partner = incumbent  # a live pair
+            return incumbent, candidate
+        replay = _Episode(first_env, CANDIDATE, recorded.seed, partner=recorded)
+        second_recorded = self._next_recorded() if self._scoring_only else None
+        if second_recorded is not None:
+            second = _Episode(second_env, CANDIDATE, second_recorded.seed, partner=second_recorded)
+        else:
+            second = _Episode(second_env, CANDIDATE, self._draw(), fresh=True)
+        self._episodes += (replay, second)
+        return replay, second
+
+    def _pairs(self) -> list[tuple[_Episode, _Episode]]:
+        """(incumbent side, candidate side) of every complete pair not yet taken: a replay and its recorded
+        episode, or a live pair."""
+        return [(e.partner, e) for e in self._episodes if e.partner is not None and e.done and e.partner.done]
+
+    @property
+    def n_complete(self) -> int:
+        return len(self._pairs())
+
+    def take(self) -> PairSet:
+        """The complete pairs of the current candidate; they stay (as the candidate's record) until the next
+        :meth:`restart`, but no later :meth:`take` returns them again."""
+        pairs = self._pairs()
+        for _, candidate in pairs:
+            candidate.partner = None
+        return _pair_set([i for i, _ in pairs], [c for _, c in pairs])
+
+    def settle(self, incumbent: str) -> None:
+        if incumbent == "candidate":
+            mine = [e for e in self._episodes if e.role == CANDIDATE and e.done]
+            self._record = [e for e in mine if e.fresh] + [e for e in mine if not e.fresh]
+            self._record_start = 0
+        elif incumbent == "kept":
+            # theta_k's own live episodes (units where the record had run out) join its record
+            self._record += [e for e in self._episodes if e.role == INCUMBENT and e.done]
+        elif incumbent == "new":
+            self._record = []
+            self._record_start = 0
+        else:
+            raise ValueError(f"incumbent must be 'candidate', 'kept' or 'new', got {incumbent!r}")
+        if incumbent != "kept":
+            self._replays = 0  # the rotation starts over in a new record
+        for entry in self._record:
+            entry.env, entry.partner = -1, None  # a record entry runs in no env
+
+    def restart(self) -> None:
+        """A new candidate: as :meth:`MatchedPairs.restart`; it replays the record from where the last one
+        stopped."""
+        if self._record:
+            self._record_start = (self._record_start + self._replays) % len(self._record)
+        self._replays = 0
+        super().restart()
+
+    def pairs_per_window(self, scoring_only: bool = False) -> int:
+        replay_units = min(len(self._record), self.n_slots)
+        if not scoring_only:
+            return self.n_slots
+        return self.n_slots + min(len(self._record) - replay_units, replay_units)

@@ -34,7 +34,7 @@ from sb3_core.common.matched import (
     run_matched_episodes,
     trajectory_uncertainty,
 )
-from sb3_core.common.pairing import CANDIDATE, INCUMBENT, WORKING, MatchedPairs
+from sb3_core.common.pairing import CANDIDATE, INCUMBENT, WORKING, MatchedPairs, ReplayedPairs
 from sb3_core.common.policies import RecurrentEnsemblePolicy, gsde_with_noise, sample_with_noise
 from sb3_core.common.records import GateRecord
 
@@ -46,6 +46,8 @@ NO_EVIDENCE_MODES = ("surrogate", "monitor")
 SEED_REFRESH = ("always", "promote")
 #: Where the gate's pairs come from: the training rollouts, or episodes run only for the gate
 GATE_MODES = ("paired", "separate")
+#: Paired mode: the incumbent's side of a pair acted live in the rollout, or replayed from its record
+GATE_PAIRINGS = ("split", "replay")
 #: The Eq. 6-9 fields of a gate record, named once
 SCORE_FIELDS = tuple(f.name for f in dataclasses.fields(gate_math.GateScores) if f.name != "decision")
 
@@ -109,6 +111,11 @@ class CORE(RiskAwareOnPolicyAlgorithm):
         envs' steps are the working actor's only on-policy data: with as many pairs as envs / 2 and episodes longer
         than a rollout (CartPoleNoVel: 500 steps, rollouts of 32), every step of a window was acted by the
         incumbent or the frozen candidate
+    :param gate_pairing: paired mode: where the incumbent's side of a pair comes from. ``"split"``: the envs of a
+        pair slot act with the incumbent and the candidate side by side, from one reset seed; ``"replay"``: the
+        candidate replays the seeds (and action noise) of the incumbent's own scored episodes of earlier rollouts,
+        so no env acts with theta_k and no episode start repeats within a rollout (see
+        :class:`~sb3_core.common.pairing.ReplayedPairs`). Replays need ``gate_common_noise=True``
     :param gate_final_decision: paired mode: after the last update of ``learn()``, judge it on extra pairs run in
         the training envs for the gate alone (counted in ``gate_env_steps`` and in ``num_timesteps``; frozen
         VecNormalize statistics; nothing of them trains). Without it the committed policy ends at least one update
@@ -198,6 +205,7 @@ class CORE(RiskAwareOnPolicyAlgorithm):
         gate_env_kwargs: dict[str, Any] | None = None,
         gate_horizon: int | None = None,
         gate_pair_slots: int | None = None,
+        gate_pairing: str = "split",
         gate_final_decision: bool = True,
         gate_final_budget: float = 0.1,
         gate_common_noise: bool = True,
@@ -239,6 +247,11 @@ class CORE(RiskAwareOnPolicyAlgorithm):
             f"gate_final_budget must be a share of total_timesteps in (0, 1], got {gate_final_budget!r}",
         )
         _require(gate_mode in GATE_MODES, f"gate_mode must be one of {GATE_MODES}, got {gate_mode!r}")
+        _require(gate_pairing in GATE_PAIRINGS, f"gate_pairing must be one of {GATE_PAIRINGS}, got {gate_pairing!r}")
+        _require(
+            gate_pairing != "replay" or gate_common_noise,
+            "gate_pairing='replay' replays the incumbent's action noise with its seeds: it needs gate_common_noise=True",
+        )
         _require(
             gate_mode != "paired" or self.gate_profile.n_seeds >= 2,
             f"the paired gate needs n_seeds >= 2 pairs per decision (for a standard error), got "
@@ -278,6 +291,7 @@ class CORE(RiskAwareOnPolicyAlgorithm):
         self.gate_env_kwargs = dict(gate_env_kwargs or {})
         self.gate_horizon = gate_horizon
         self.gate_pair_slots = gate_pair_slots
+        self.gate_pairing = gate_pairing
         self.gate_final_decision = gate_final_decision
         self.gate_final_budget = gate_final_budget
         self.gate_common_noise = gate_common_noise
@@ -378,7 +392,9 @@ class CORE(RiskAwareOnPolicyAlgorithm):
             self._incumbent_cache: MatchedEpisodes | None = None
         # Runtime only, never saved
         self._acting: tuple[RecurrentEnsemblePolicy, RecurrentEnsemblePolicy] | None = None
-        self._rollout_step = 0
+        # Paired gSDE noise: steps since the pair noise was last reset (it is redrawn every sde_sample_freq steps
+        # from each episode's start, so that a replay meets its recorded episode's matrices)
+        self._noise_step = 0
         self._sde_noise: th.Tensor | None = None
         self._candidate_is_working = False
         # The actor states of the envs acted by the incumbent or a frozen candidate (the buffer keeps the working
@@ -438,9 +454,11 @@ class CORE(RiskAwareOnPolicyAlgorithm):
         return super().collect_rollouts(env, callback, rollout_buffer, n_rollout_steps)
 
     def _matched_pairs(self, n_envs: int) -> MatchedPairs:
-        if self._pairs is None or self._pairs.n_envs != n_envs:
+        # "split" in models saved before gate_pairing existed
+        pairs_class = ReplayedPairs if getattr(self, "gate_pairing", "split") == "replay" else MatchedPairs
+        if self._pairs is None or self._pairs.n_envs != n_envs or type(self._pairs) is not pairs_class:
             seed = 0 if self.seed is None else int(self.seed)
-            self._pairs = MatchedPairs(
+            self._pairs = pairs_class(
                 n_envs,
                 self.n_steps,
                 horizon=self.gate_horizon,
@@ -461,8 +479,7 @@ class CORE(RiskAwareOnPolicyAlgorithm):
             self._acting = self._acting_policies()
         if not self._paired:
             return
-        self._rollout_step = 0
-        self._sde_noise = None  # drawn anew at the start of a rollout, as SB3 resets gSDE's noise
+        self._reset_pair_noise()  # drawn anew at the start of a rollout, as SB3 resets gSDE's noise
         pairs = self._matched_pairs(env.num_envs)
         pairs.begin_rollout()
         # Before the first candidate there is nothing to judge: every env acts with the working actor
@@ -475,13 +492,18 @@ class CORE(RiskAwareOnPolicyAlgorithm):
 
     def _matched_reset(self, env: VecEnv, pairs: MatchedPairs) -> Any:
         """Reset all envs, each pair with one seed and one action-noise stream; returns the first observations."""
-        seeds = pairs.matched_reset()
+        seeds = pairs.matched_reset(scoring_only=self._scoring_only)
         obs = _reset_with_seeds(env, seeds)
         self._noise_rngs = [self._noise_stream(pairs, s, role) for s, role in zip(seeds, pairs.roles, strict=True)]
-        self._sde_noise = None
+        self._reset_pair_noise()
         self.matched_resets += 1
         pairs.record_first_observations(self._raw_obs(obs))
         return obs
+
+    def _reset_pair_noise(self) -> None:
+        """The pair noise starts anew with the scored episodes (gSDE: drawn at their first step)."""
+        self._sde_noise = None
+        self._noise_step = 0
 
     def _noise_stream(self, pairs: MatchedPairs, seed: int, role: int) -> np.random.Generator:
         """The action-noise generator of an episode reset with ``seed`` and acted by ``role``: one stream per pair
@@ -537,9 +559,7 @@ class CORE(RiskAwareOnPolicyAlgorithm):
         if (roles != WORKING).any():
             if self.use_sde:
                 # gSDE: one exploration matrix per env, redrawn every sde_sample_freq steps, the same within a pair
-                if self._sde_noise is None or (
-                    self.sde_sample_freq > 0 and self._rollout_step % self.sde_sample_freq == 0
-                ):
+                if self._sde_noise is None or (self.sde_sample_freq > 0 and self._noise_step % self.sde_sample_freq == 0):
                     self._sde_noise = self._draw_sde_noise(incumbent)
             else:
                 draw = "random" if self._discrete else "standard_normal"
@@ -650,7 +670,7 @@ class CORE(RiskAwareOnPolicyAlgorithm):
         each episode of a pair starts from its seed."""
         if not self._paired or self._pairs is None:
             return new_obs
-        self._rollout_step += 1
+        self._noise_step += 1
         pairs = self._pairs
         vec_normalize = self.get_vec_normalize_env()
         raw_rewards = vec_normalize.get_original_reward() if vec_normalize is not None else rewards
@@ -658,7 +678,7 @@ class CORE(RiskAwareOnPolicyAlgorithm):
         if reseed is not None:
             new_obs = _reset_with_seeds(env, [reseed])
             self._noise_rngs = [self._noise_stream(pairs, reseed, int(pairs.roles[0]))]
-            self._sde_noise = None
+            self._reset_pair_noise()
             pairs.record_first_observations(self._raw_obs(new_obs))
         elif pos + 1 < self.n_steps and (
             (pairs.reset_pending and self._candidate is not None) or pairs.free_reset_pending
@@ -814,13 +834,18 @@ class CORE(RiskAwareOnPolicyAlgorithm):
         if decision == "promote":
             self._incumbent = self._candidate
             self.pivot_scale = min(1.0, self.pivot_scale * self.pivot_relax)
+            self._pairs.settle("candidate")
         elif decision == "rollback":
             if self.rollback_mode == "restart":
                 # The working actor (and its optimiser) restart from theta_k
                 self.load_actor_state(self._incumbent)
             self._pivot_after_rollback()
+            self._pairs.settle("kept")
         elif self.monitor_mode == "blend":
             self._incumbent = self._blend(self._incumbent, self._candidate)
+            self._pairs.settle("new")  # the blend has not acted: it has no episodes to replay
+        else:
+            self._pairs.settle("kept")
         self.gate_counts[decision] += 1
         lengths = float(np.mean(pairs.candidate_lengths))
         self._emit(
@@ -899,11 +924,9 @@ class CORE(RiskAwareOnPolicyAlgorithm):
         window lasts until its last pair ends) x the envs; 0 before any pair was scored. The length is the
         model's own saved state, so a resumed run estimates as the uninterrupted one."""
         length = getattr(self, "longest_scored_episode", 0)
-        n_seeds = self.gate_profile.n_seeds
-        if pairs.sequential:
-            return 2 * n_seeds * length
-        windows = -(-n_seeds // pairs.n_slots)
-        return windows * length * pairs.n_envs
+        windows = -(-self.gate_profile.n_seeds // pairs.pairs_per_window(scoring_only=True))
+        # A sequential window is a unit of two episodes in the one env
+        return windows * length * (2 if pairs.sequential else pairs.n_envs)
 
     def _collect_final_pairs(self, env: VecEnv, pairs: MatchedPairs, cap: int) -> tuple[int, float, str]:
         """Step the training envs, each pair with its side's actor, until the candidate has its quota of pairs or
