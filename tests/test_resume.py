@@ -145,6 +145,8 @@ def test_resume_after_sigkill_equals_the_uninterrupted_run(tmp_path) -> None:
         # Whole 200-step pair episodes in 64-step rollouts: the checkpoint falls inside a window, where the
         # incumbent and the frozen candidate act from recurrent states of their own
         (CORE, "none", {"gate_horizon": None}),
+        # Replayed pairs: the incumbent's record travels with the checkpoint
+        (CORE, "none", {"gate_pairing": "replay"}),
     ],
 )
 def test_continuing_from_a_checkpoint_equals_the_uninterrupted_run(cls, wrapper, core_kwargs, tmp_path) -> None:
@@ -159,8 +161,10 @@ def test_continuing_from_a_checkpoint_equals_the_uninterrupted_run(cls, wrapper,
     env = make_env(wrapper)
     model = resume(cls, checkpoint, env)
     assert model.num_timesteps == int(checkpoint.name.split("_")[1]) < total
-    if core_kwargs:
+    if "gate_horizon" in core_kwargs:
         assert model._acting_pi_states is not None and model._pairs.n_complete < model.gate_profile.n_seeds
+    if core_kwargs.get("gate_pairing") == "replay":
+        assert model._pairs._record, "no record to replay at the checkpoint"
     model.learn(total - model.num_timesteps, reset_num_timesteps=False)
     assert model.num_timesteps == uninterrupted.num_timesteps
     assert_bit_identical(parameters(model), parameters(uninterrupted))

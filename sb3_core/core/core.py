@@ -250,7 +250,8 @@ class CORE(RiskAwareOnPolicyAlgorithm):
         _require(gate_pairing in GATE_PAIRINGS, f"gate_pairing must be one of {GATE_PAIRINGS}, got {gate_pairing!r}")
         _require(
             gate_pairing != "replay" or gate_common_noise,
-            "gate_pairing='replay' replays the incumbent's action noise with its seeds: it needs gate_common_noise=True",
+            "gate_pairing='replay' replays the incumbent's action noise with its seeds: it needs "
+            "gate_common_noise=True",
         )
         _require(
             gate_mode != "paired" or self.gate_profile.n_seeds >= 2,
@@ -559,7 +560,8 @@ class CORE(RiskAwareOnPolicyAlgorithm):
         if (roles != WORKING).any():
             if self.use_sde:
                 # gSDE: one exploration matrix per env, redrawn every sde_sample_freq steps, the same within a pair
-                if self._sde_noise is None or (self.sde_sample_freq > 0 and self._noise_step % self.sde_sample_freq == 0):
+                redraw = self.sde_sample_freq > 0 and self._noise_step % self.sde_sample_freq == 0
+                if self._sde_noise is None or redraw:
                     self._sde_noise = self._draw_sde_noise(incumbent)
             else:
                 draw = "random" if self._discrete else "standard_normal"
