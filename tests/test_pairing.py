@@ -208,17 +208,18 @@ def test_replayed_pairs_replay_the_incumbents_record_by_hand() -> None:
     np.testing.assert_allclose(taken.incumbent_returns, [2.0, 5.0])
     np.testing.assert_allclose(taken.candidate_returns, [4.0, 1.0])
 
-    # A rollback keeps theta_k's record; the next candidate has no entry left unreplayed only after two
+    # A rollback keeps theta_k's record: the next candidate replays the same entries
     pairs.settle("kept")
     pairs.restart()
     again = pairs.matched_reset()
-    assert [again[0], again[2]] == [live[1], live[3]]  # the record holds two entries: both replayed again
+    assert [again[0], again[2]] == [live[1], live[3]]
 
-    # Promoted: fresh episodes first, so the next candidate meets new seeds
+    # Promoted: only the fresh episodes are the record (the replays won the decision: their returns are biased)
     pairs.begin_rollout()
     _finish_window(pairs, [6.0, 9.0, 6.0, 10.0])
     pairs.take()
     pairs.settle("candidate")
+    assert [e.seed for e in pairs._record] == [again[1], again[3]]
     pairs.restart()
     fresh_first = pairs.matched_reset()
     assert [fresh_first[0], fresh_first[2]] == [again[1], again[3]]
@@ -248,26 +249,6 @@ def test_replayed_pairs_rotate_through_the_record_and_go_live_when_it_runs_out()
         pairs.settle("promote")
 
 
-def test_replayed_pairs_rotate_after_a_rollback() -> None:
-    pairs = ReplayedPairs(n_envs=2, n_steps=2, seed=2, quota=1)
-    for _ in range(2):  # two promoted candidates: a record of a replay and a fresh episode
-        pairs.matched_reset()
-        pairs.begin_rollout()
-        _finish_window(pairs, [1.0, 1.0])
-        pairs.take()
-        pairs.settle("candidate")
-        pairs.restart()
-    record = [e.seed for e in pairs._record]
-    assert len(record) == 2
-    assert pairs.matched_reset()[0] == record[0]
-    pairs.begin_rollout()
-    _finish_window(pairs, [1.0, 1.0])
-    pairs.take()
-    pairs.settle("kept")  # rolled back: the next candidate starts at the entry this one did not replay
-    pairs.restart()
-    assert pairs.matched_reset()[0] == record[1]
-
-
 def test_a_window_for_the_gate_alone_replays_on_both_envs() -> None:
     pairs = ReplayedPairs(n_envs=4, n_steps=2, seed=0, quota=4)
     live = pairs.matched_reset()
@@ -284,6 +265,12 @@ def test_a_window_for_the_gate_alone_replays_on_both_envs() -> None:
     pairs.begin_rollout()
     _finish_window(pairs, [0.0] * 4)
     assert pairs.quota_met and pairs.n_complete == 4
+    # Promoted on replays alone: none of them may be the record, so the next candidate runs live pairs
+    pairs.take()
+    pairs.settle("candidate")
+    pairs.restart()
+    pairs.matched_reset()
+    assert pairs.acting_roles().tolist() == [INCUMBENT, CANDIDATE, INCUMBENT, CANDIDATE]
 
 
 def test_sequential_replays_alternate_with_fresh_episodes() -> None:
@@ -301,11 +288,16 @@ def test_sequential_replays_alternate_with_fresh_episodes() -> None:
     fresh = pairs.step(4, np.array([2.0]), np.array([True]))
     assert fresh not in (None, seed, second) and pairs.roles.tolist() == [CANDIDATE]
     assert pairs.step(5, np.array([0.0]), np.array([True])) == second  # the next unit replays the next entry
-    pairs.step(6, np.array([4.0]), np.array([True]))
+    # The quota is met with this replay; the unit's fresh episode still starts, for the record
+    fresh_2 = pairs.step(6, np.array([4.0]), np.array([True]))
+    assert pairs.quota_met and fresh_2 not in (None, seed, second, fresh)
+    assert pairs.step(7, np.array([0.5]), np.array([True])) is None  # no new unit past the quota
     taken = pairs.take()
     assert taken.seeds == [seed, second]
     np.testing.assert_allclose(taken.incumbent_returns, [3.0, 5.0])
     np.testing.assert_allclose(taken.candidate_returns, [2.0, 4.0])
+    pairs.settle("candidate")
+    assert [(e.seed, e.ret) for e in pairs._record] == [(fresh, 0.0), (fresh_2, 0.5)]
 
 
 def test_no_evidence_decision_falls_back_to_the_surrogate() -> None:

@@ -12,6 +12,9 @@ starts until the next candidate. Every step that no scored episode owns (an env 
 reached the scoring horizon, the odd env out, every env once the quota is met) acts with the working actor, the
 policy the update is moving: those steps are on-policy training data, with their own action noise.
 
+:class:`ReplayedPairs` takes the incumbent's side from its record instead: the candidate replays the seeds and the
+noise of theta_k's own earlier scored episodes, so no env acts with theta_k (``gate_pairing="replay"``).
+
 :class:`MatchedPairs` is the bookkeeping only (numpy, no env, no torch): which env acts with which policy, which
 steps of a rollout belong to a scored episode, the returns and uncertainties of the scored episodes, and when a
 pair is complete. The algorithm steps the env and asks it what to do.
@@ -61,9 +64,10 @@ class _Episode:
     done: bool = False
     first_obs: Any = None
     # ReplayedPairs: the incumbent's side of the pair a candidate episode belongs to (a live episode or a recorded
-    # one), and whether the episode began a seed of its own (a fresh one, not a replay)
+    # one), and what the episode is: one side of a live pair ("live"), a replay of a recorded episode ("replay"),
+    # or the candidate's own seed, in no pair ("fresh")
     partner: _Episode | None = None
-    fresh: bool = False
+    kind: str = "live"
 
 
 @dataclass
@@ -281,12 +285,15 @@ class MatchedPairs:
                     # Every slot has its pair: a new matched reset follows (same candidate)
                     self._reset_pending = True
             return None
-        if not dones[0] or not self._episodes or self.quota_met:
+        if not dones[0] or not self._episodes:
             return None
         if not self._episodes[-1].done:
-            # The unit's first episode ended (a pair: the incumbent's): its second starts (the candidate's twin)
+            # The unit's first episode ended (a pair: the incumbent's): its second starts (the candidate's twin),
+            # whatever the quota (a pair's quota is met only once its second episode ends)
             self.roles[0] = self._episodes[-1].role
             return self._episodes[-1].seed
+        if self.quota_met:
+            return None
         # A unit is complete: the next one starts
         first, _ = self._new_unit(0, 0)
         self.roles[0] = first.role
@@ -352,9 +359,9 @@ class ReplayedPairs(MatchedPairs):
     runs a unit of two of the candidate's episodes: on one env it replays a recorded episode of theta_k (the same
     reset seed and the same action-noise stream, so the two meet the same initial state, shift condition and
     noise), and on the other it begins a seed of its own. The replay and its recorded episode are a pair of Eq. 6.
-    When the candidate is promoted, its complete scored episodes become the record (its fresh ones first, so the
-    next candidate meets new seeds); on a monitor or a rollback theta_k's record stays, and the next candidate
-    replays the entries this one did not.
+    When the candidate is promoted, its complete fresh episodes become the record: not its replays, which won the
+    decision and so carry its luck with them. On a monitor or a rollback theta_k's record stays, and the next
+    candidate replays the same entries.
 
     Every scored episode is then the candidate's, so within a rollout no episode start repeats another and no step
     is acted by theta_k; when the candidate is the working actor (an update's first rollout), every step of the
@@ -368,13 +375,12 @@ class ReplayedPairs(MatchedPairs):
     """
 
     _record: list[_Episode] = field(init=False, default_factory=list)
-    _record_start: int = field(init=False, default=0)  # where the next candidate starts in the record (rotation)
     _replays: int = field(init=False, default=0)  # record entries the current candidate has taken
 
     def _next_recorded(self) -> _Episode | None:
         if self._replays >= len(self._record):
             return None
-        entry = self._record[(self._record_start + self._replays) % len(self._record)]
+        entry = self._record[self._replays]
         self._replays += 1
         return entry
 
@@ -384,12 +390,12 @@ class ReplayedPairs(MatchedPairs):
             incumbent, candidate = super()._new_unit(first_env, second_env)
             candidate.partner = incumbent  # a live pair
             return incumbent, candidate
-        replay = _Episode(first_env, CANDIDATE, recorded.seed, partner=recorded)
+        replay = _Episode(first_env, CANDIDATE, recorded.seed, partner=recorded, kind="replay")
         second_recorded = self._next_recorded() if self._scoring_only else None
         if second_recorded is not None:
-            second = _Episode(second_env, CANDIDATE, second_recorded.seed, partner=second_recorded)
+            second = _Episode(second_env, CANDIDATE, second_recorded.seed, partner=second_recorded, kind="replay")
         else:
-            second = _Episode(second_env, CANDIDATE, self._draw(), fresh=True)
+            second = _Episode(second_env, CANDIDATE, self._draw(), kind="fresh")
         self._episodes += (replay, second)
         return replay, second
 
@@ -412,27 +418,24 @@ class ReplayedPairs(MatchedPairs):
 
     def settle(self, incumbent: str) -> None:
         if incumbent == "candidate":
+            # Only the fresh episodes: the replays are the ones the promotion selected on (it promoted because
+            # they beat theta_k's), so their returns are biased upwards, and a successor replaying them would be
+            # judged against a lucky draw (winner's curse). The live ones only where no fresh one ran (the first
+            # candidate); never the replays (a final decision's window has no fresh episode: live pairs follow)
             mine = [e for e in self._episodes if e.role == CANDIDATE and e.done]
-            self._record = [e for e in mine if e.fresh] + [e for e in mine if not e.fresh]
-            self._record_start = 0
+            self._record = [e for e in mine if e.kind == "fresh"] or [e for e in mine if e.kind == "live"]
         elif incumbent == "kept":
             # theta_k's own live episodes (units where the record had run out) join its record
             self._record += [e for e in self._episodes if e.role == INCUMBENT and e.done]
         elif incumbent == "new":
             self._record = []
-            self._record_start = 0
         else:
             raise ValueError(f"incumbent must be 'candidate', 'kept' or 'new', got {incumbent!r}")
-        if incumbent != "kept":
-            self._replays = 0  # the rotation starts over in a new record
         for entry in self._record:
             entry.env, entry.partner = -1, None  # a record entry runs in no env
 
     def restart(self) -> None:
-        """A new candidate: as :meth:`MatchedPairs.restart`; it replays the record from where the last one
-        stopped."""
-        if self._record:
-            self._record_start = (self._record_start + self._replays) % len(self._record)
+        """A new candidate: as :meth:`MatchedPairs.restart`; it replays the record from its first entry."""
         self._replays = 0
         super().restart()
 
