@@ -183,6 +183,11 @@ FACTORS: dict[str, tuple[str, dict[str, Any]] | tuple[str, dict[str, Any], type]
     # The incumbent's side of each pair replayed from its own scored episodes of earlier rollouts: no env acts with
     # theta_k, and no episode start repeats another within a rollout (gate_pairing="replay")
     "gate_replay": ("core", {"gate_pairing": "replay"}),
+    # ... with every candidate promoted (so no pivot either): the learner of the replayed pairs' data path alone
+    "gate_replay_always_promote": (
+        "core",
+        {"gate_pairing": "replay", "gate_kwargs": {"n_seeds": 4, "threshold_rule": "anchored", "anchor": -1e9}},
+    ),
     # Diagnostics (pendulum lanes, no gate): every episode of envs 2i and 2i + 1 starts from one seed, as pair
     # members' do (one initial state, one shift condition, each env its own noise); the control restarts every env
     # with a seed of its own at the same steps (see diagnostic_models.py)
