@@ -369,7 +369,9 @@ class ReplayedPairs(MatchedPairs):
     may have moved in between (the raw returns are compared).
 
     A unit is a live pair (theta_k acts, as in :class:`MatchedPairs`) where the record holds no entry this
-    candidate has not replayed: the first candidate, or after a blend (``settle("new")``). Each entry is replayed
+    candidate has not replayed: the first candidate, or after a blend (``settle("new")``). Its episodes seed the
+    record (the new incumbent's after a promotion, theta_k's otherwise), so the next decision replays episodes
+    that a decision selected on; the fresh episodes replace them after the next promotion. Each entry is replayed
     at most once per candidate (two replays of one seed by one policy with one noise stream would be the same
     episode twice). A window that serves the gate alone (``scoring_only``) replays on both envs of a unit.
     """
