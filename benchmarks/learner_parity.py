@@ -87,6 +87,7 @@ GATE_LANE_KEYS = (
     "gate_profile",
     "gate_kwargs",
     "gate_horizon",
+    "gate_pairing",
     "gate_final_decision",
 )
 #: ... of which these configure the gate alone

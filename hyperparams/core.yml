@@ -89,6 +89,10 @@ sb3_core/CartPoleNoVel-v0: &cartpole
   # Pairs score whole episodes (no gate_horizon): a window, and the matched reset that ends it, waits for every
   # pair's episode to end, so training episodes are not cut at a scoring horizon (a 128-step horizon cut them
   # at about 128 steps and learned less under the moderate shift: learner_factors.py, gate_quota_segment*)
+  # The incumbent's side replayed from its record (the incumbent never acts): moderate shift, 10 seeds,
+  # 322.9 / 210.3 / 250.2 against 315.4 / 161.3 / 225.7 with split pairs; nominal, 5 seeds, 477.9 / 436.3 / 444.8
+  # against 473.6 / 369.8 / 434.5 (benchmarks/learner_factors.py gate_replay)
+  gate_pairing: 'replay'
   policy_kwargs: "dict(ortho_init=False, activation_fn=nn.ReLU, lstm_hidden_size=64, net_arch=dict(pi=[64], vf=[64]))"
 sb3_core/CartPoleNoVel-Shift-v0: *cartpole
 sb3_core/CartPoleNoVel-Shift-Mild-v0: *cartpole
