@@ -48,6 +48,8 @@ sb3_core/PendulumNoVel-v0: &pendulum
   # / -216.4; moderate, 5 seeds, -438.5 / -563.1 / -493.4 against -493.5 / -680.6 / -619.5
   # (benchmarks/learner_factors.py gate_final_decision)
   gate_final_decision: true
+  # Split pairs (gate_pairing 'split', the default): replayed pairs learned less here, 10 seeds, -203.3 / -380.1 /
+  # -257.6 against -169.2 / -198.5 / -183.6 (benchmarks/learner_factors.py gate_replay)
   policy_kwargs: "dict(ortho_init=False, activation_fn=nn.ReLU, lstm_hidden_size=64, net_arch=dict(pi=[64], vf=[64]))"
 # Under the shifts, the zoo's gSDE with a wider trust region than CORE's default 0.05: gSDE's per-state scale moves
 # with the actor's features, ten epochs reach a mean KL of 0.1-0.5, and 0.05 cut nearly every update to 1/2-1/8 of
