@@ -19,6 +19,9 @@ from diagnostic_models import SeededEpisodesCORE, TwinEpisodesCORE
 from learner_parity import LANES, VARIANTS, cached_run, run_one, summary
 from rl_zoo3.utils import linear_schedule
 
+#: Gate thresholds that promote every candidate (the anchor far below any score): the gate decides nothing
+ALWAYS_PROMOTE = {"n_seeds": 4, "threshold_rule": "anchored", "anchor": -1e9}
+
 #: factor name -> (base method, CORE kwargs on top of the zoo's settings[, the CORE subclass to train])
 FACTORS: dict[str, tuple[str, dict[str, Any]] | tuple[str, dict[str, Any], type]] = {
     "defaults": ("core_no_gate", {}),
@@ -76,7 +79,7 @@ FACTORS: dict[str, tuple[str, dict[str, Any]] | tuple[str, dict[str, Any], type]
             "use_sde": True,
             "sde_sample_freq": 4,
             "target_kl": 0.2,
-            "gate_kwargs": {"n_seeds": 4, "threshold_rule": "anchored", "anchor": -1e9},
+            "gate_kwargs": dict(ALWAYS_PROMOTE),
         },
     ),
     "gate_sde_kl_0.2_skip_incumbent": (
@@ -136,7 +139,7 @@ FACTORS: dict[str, tuple[str, dict[str, Any]] | tuple[str, dict[str, Any], type]
     "gate_keep_independent_noise": ("core", {"gate_common_noise": False}),
     # The pairs and their data without the decisions: every candidate promoted (anchor far below any score), so
     # what is left of the gate's cost is the pairs' effect on the learner's data
-    "gate_always_promote": ("core", {"gate_kwargs": {"n_seeds": 4, "threshold_rule": "anchored", "anchor": -1e9}}),
+    "gate_always_promote": ("core", {"gate_kwargs": dict(ALWAYS_PROMOTE)}),
     # The paired gate judging every second update: a rollout without pairs after each decision
     "gate_every_2": ("core", {"gate_every": 2}),
     # The lane's paired gate with the incumbent's side of the pairs kept out of the actor's loss
@@ -186,7 +189,7 @@ FACTORS: dict[str, tuple[str, dict[str, Any]] | tuple[str, dict[str, Any], type]
     # ... with every candidate promoted (so no pivot either): the learner of the replayed pairs' data path alone
     "gate_replay_always_promote": (
         "core",
-        {"gate_pairing": "replay", "gate_kwargs": {"n_seeds": 4, "threshold_rule": "anchored", "anchor": -1e9}},
+        {"gate_pairing": "replay", "gate_kwargs": dict(ALWAYS_PROMOTE)},
     ),
     # Diagnostics (pendulum lanes, no gate): every episode of envs 2i and 2i + 1 starts from one seed, as pair
     # members' do (one initial state, one shift condition, each env its own noise); the control restarts every env
