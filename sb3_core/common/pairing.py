@@ -442,7 +442,8 @@ class ReplayedPairs(MatchedPairs):
         super().restart()
 
     def pairs_per_window(self, scoring_only: bool = False) -> int:
-        replay_units = min(len(self._record), self.n_slots)
         if not scoring_only:
             return self.n_slots
+        # A window for the gate alone: a second pair in each replay unit while the record lasts
+        replay_units = min(len(self._record), self.n_slots)
         return self.n_slots + min(len(self._record) - replay_units, replay_units)
