@@ -1,11 +1,12 @@
 # The gate's MetaWorld comparison: CORE with the paired gate, its no-gate ablation and the first design's separate
 # gate (extra matched gate episodes, counted in the budget), at equal total env steps: 3 tasks (reach,
-# button-press, faucet-open) x 3 seeds x 300k steps, scored on 10 held-out matched seeds under the nominal,
-# moderate and severe presets (moderate is the headline). 27 runs of about 6 min each on one core: run it in the
-# background; it resumes where it stopped.
+# button-press, faucet-open) x 3 seeds x 200k steps (the budget of the one-task run in metaworld_gate_reach.yml),
+# scored on 10 held-out matched seeds under the nominal, moderate and severe presets (moderate is the headline).
+# 27 runs of 5-10 min each with two workers on a 2-core machine: run it in the background; it resumes where it
+# stopped, whole seeds first.
 #   python -m sb3_core.evidence sweep benchmarks/sweeps/metaworld_gate.yml --out benchmarks/results/metaworld_gate --workers 2
 suite: metaworld-subset
 name: metaworld-gate
 methods: [core, core_no_gate, core_separate_gate]
 seeds: 3
-budget: 300000
+budget: 200000
