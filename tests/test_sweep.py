@@ -97,7 +97,9 @@ def test_ablation_entries_switch_what_they_name():
 
 
 # --------------------------------------------------------------------------------------------- running it
-def test_sweep_writes_one_complete_result_per_run_and_resumes(tmp_path):
+def test_sweep_writes_one_complete_result_per_run_and_resumes(tmp_path, monkeypatch):
+    # A copy of the tree without git names its commit this way; the workers inherit it
+    monkeypatch.setenv("SB3_CORE_COMMIT", "c0ffee" * 6 + "c0ff")
     spec = tiny_spec(methods=["core", "ppo"])
     out = tmp_path / "results"
     report = sweep.run_sweep(spec, out, workers=2, stream=open(os.devnull, "w"))
@@ -113,6 +115,7 @@ def test_sweep_writes_one_complete_result_per_run_and_resumes(tmp_path):
     returns = core["eval"]["presets"]["nominal"]["returns"]
     assert core["mean_return"] == pytest.approx(sum(returns) / 2)
     assert core["config"]["policy"] == "MlpLstmPolicy" and core["versions"]["stable_baselines3"]
+    assert core["versions"]["sb3_core_commit"] == "c0ffee" * 6 + "c0ff"  # the commit the run's code came from
     assert sum(core["gate_counts"].values()) == len((out / core["gate_log"]).read_text().splitlines())
     ppo = json.loads((out / "runs" / "PendulumNoVel__ppo__seed0.json").read_text())
     assert ppo["env_steps"]["gate"] == 0 and ppo["gate_log"] is None and ppo["gate_counts"] is None
@@ -310,3 +313,15 @@ def test_checkpoint_warnings_of_a_run_are_shown_and_recorded(tmp_path):
     saved = json.loads((out / "runs" / f"{run.run_id}.json").read_text())
     assert [w["category"] for w in saved["warnings"]] == ["sb3_core.common.checkpoints.CheckpointWarning"]
     assert "1 warning(s), first sb3_core.common.checkpoints.CheckpointWarning: skipping damaged" in progress.getvalue()
+
+
+def test_code_commit_is_the_checkout_head_without_the_variable(monkeypatch):
+    import subprocess
+
+    monkeypatch.delenv("SB3_CORE_COMMIT", raising=False)
+    root = os.path.dirname(os.path.dirname(os.path.abspath(sweep.__file__)))
+    try:
+        head = subprocess.run(["git", "rev-parse", "HEAD"], cwd=root, capture_output=True, text=True, check=True)
+    except (OSError, subprocess.CalledProcessError):
+        pytest.skip("sb3_core is not in a git checkout here")
+    assert sweep._code_commit() == head.stdout.strip()

@@ -425,6 +425,29 @@ def load_entry(run: RunSpec) -> dict[str, Any]:
     return dict(resolve_run(run).hyperparams)
 
 
+def _code_commit() -> str:
+    """The git commit the running sb3_core came from: ``SB3_CORE_COMMIT`` when set (a copy of the tree without
+    git), else the package checkout's HEAD, else "" (an installed wheel)."""
+    import subprocess
+
+    if os.environ.get("SB3_CORE_COMMIT"):
+        return os.environ["SB3_CORE_COMMIT"]
+    import sb3_core
+
+    try:
+        done = subprocess.run(
+            ["git", "rev-parse", "HEAD"],
+            cwd=os.path.dirname(os.path.abspath(sb3_core.__file__)),
+            capture_output=True,
+            text=True,
+            check=True,
+            timeout=10,
+        )
+    except (OSError, subprocess.SubprocessError):
+        return ""
+    return done.stdout.strip()
+
+
 def _versions(task: str) -> dict[str, str]:
     import gymnasium
     import sb3_contrib
@@ -435,6 +458,7 @@ def _versions(task: str) -> dict[str, str]:
 
     out = {
         "sb3_core": sb3_core.__version__,
+        "sb3_core_commit": _code_commit(),
         "stable_baselines3": stable_baselines3.__version__,
         "sb3_contrib": sb3_contrib.__version__,
         "torch": torch.__version__,
