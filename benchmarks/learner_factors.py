@@ -191,6 +191,9 @@ FACTORS: dict[str, tuple[str, dict[str, Any]] | tuple[str, dict[str, Any], type]
         "core",
         {"gate_pairing": "replay", "gate_kwargs": dict(ALWAYS_PROMOTE)},
     ),
+    # The lane's gate without the rollback's pivot (learning rate and epsilon x 0.8 per rollback, down to 1/2): on
+    # CartPole about half the decisions roll back, so the working actor learns at a shrunk step much of the run
+    "gate_no_pivot": ("core", {"pivot_factor": 1.0}),
     # Diagnostics (pendulum lanes, no gate): every episode of envs 2i and 2i + 1 starts from one seed, as pair
     # members' do (one initial state, one shift condition, each env its own noise); the control restarts every env
     # with a seed of its own at the same steps (see diagnostic_models.py)
