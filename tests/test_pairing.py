@@ -17,6 +17,7 @@ import sb3_core.envs  # noqa: F401  (registers the lanes)
 from sb3_core import CORE
 from sb3_core.common.gate import GateDecision, get_gate_profile, has_evidence, no_evidence_decision
 from sb3_core.common.pairing import CANDIDATE, INCUMBENT, WORKING, MatchedPairs, ReplayedPairs
+from sb3_core.core.core import _same_tensors
 
 LANE = "sb3_core/CartPoleNoVel-Shift-v0"
 SMALL = dict(n_steps=32, batch_size=64, n_epochs=2, seed=0, policy_kwargs=dict(rnn_hidden_size=16))
@@ -92,6 +93,36 @@ def test_horizon_caps_the_scored_steps() -> None:
     taken = pairs.take()
     np.testing.assert_allclose(taken.incumbent_returns, [2.0])
     np.testing.assert_allclose(taken.candidate_returns, [6.0])
+
+
+def test_a_window_with_a_horizon_waits_for_its_episodes_to_end() -> None:
+    pairs = MatchedPairs(n_envs=2, n_steps=8, horizon=2, seed=0, quota=2)
+    pairs.matched_reset()
+    pairs.begin_rollout()
+    for t in range(2):
+        pairs.step(t, np.ones(2), np.zeros(2, dtype=bool))
+    # The pair is complete at the horizon; its episodes run on with the working actor, and the second window
+    # (the quota is two pairs) waits for them to end rather than cut them
+    assert pairs.n_complete == 1 and pairs.reset_pending and not pairs.reset_due()
+    assert pairs.acting_roles().tolist() == [WORKING, WORKING]
+    assert pairs.reset_due(scoring_only=True)  # a window for the gate alone cuts: nothing of it trains
+    pairs.step(2, np.ones(2), np.array([True, False]))
+    assert not pairs.reset_due()
+    # Env 0's next episode (begun by its own reset) does not hold the window up
+    pairs.step(3, np.ones(2), np.array([False, True]))
+    assert pairs.reset_due()
+    pairs.matched_reset()
+    assert not pairs.reset_pending and pairs.acting_roles().tolist() == [INCUMBENT, CANDIDATE]
+
+
+def test_without_a_horizon_a_window_ends_with_its_episodes() -> None:
+    pairs = MatchedPairs(n_envs=4, n_steps=8, seed=0, quota=4)
+    pairs.matched_reset()
+    pairs.begin_rollout()
+    pairs.step(0, np.ones(4), np.array([True, True, False, False]))
+    assert not pairs.reset_pending and not pairs.reset_due()
+    pairs.step(1, np.ones(4), np.array([False, False, True, True]))
+    assert pairs.reset_pending and pairs.reset_due()
 
 
 def test_unscored_envs_act_with_the_working_actor_and_the_quota_stops_pairing() -> None:
@@ -540,6 +571,33 @@ def test_gate_pair_slots_keeps_the_other_envs_on_the_working_actor() -> None:
     assert not np.array_equal(obs[0, 2], obs[0, 3])
     with pytest.raises(ValueError, match="gate_pair_slots must be an integer >= 1"):
         CORE("MlpLstmPolicy", LANE, gate_pair_slots=0)
+
+
+def test_with_a_horizon_no_window_cuts_its_episodes_and_its_candidate_is_fresh() -> None:
+    # CartPole's episodes end at different steps: each window's matched reset waits until every env of a slot
+    # has ended the episode the last reset began, and the candidate a window judges is the working actor of the
+    # update before it (a candidate taken earlier gave way while the window waited)
+    class Watched(CORE):
+        def _matched_reset(self, env, pairs):  # type: ignore[no-untyped-def]
+            if not self._scoring_only:
+                self.unended_at_reset.append(int((~self.ended_since_reset).sum()))
+                if not pairs.started:
+                    self.fresh_at_start.append(_same_tensors(self.policy.actor_parameters(), self._candidate.params))
+            self.ended_since_reset = np.zeros(env.num_envs, dtype=bool)
+            return super()._matched_reset(env, pairs)
+
+        def _on_env_step(self, env, pos, new_obs, rewards, dones, new_states):  # type: ignore[no-untyped-def]
+            self.ended_since_reset |= np.asarray(dones, dtype=bool)
+            return super()._on_env_step(env, pos, new_obs, rewards, dones, new_states)
+
+    model = Watched(
+        "MlpLstmPolicy", make_vec_env(LANE, n_envs=4, seed=0), gate_horizon=8, gate_final_decision=False, **SMALL
+    )
+    model.unended_at_reset, model.fresh_at_start = [], []
+    model.ended_since_reset = np.ones(4, dtype=bool)
+    model.learn(3_000)
+    assert len(model.unended_at_reset) >= 5 and model.unended_at_reset == [0] * len(model.unended_at_reset)
+    assert len(model.fresh_at_start) >= 3 and all(model.fresh_at_start)
 
 
 def test_gate_every_spaces_the_candidates_and_their_pairs() -> None:

@@ -10,7 +10,10 @@ same seed.
 The gate takes only the pairs a decision needs: once the candidate has ``quota`` complete pairs, no new pair
 starts until the next candidate. Every step that no scored episode owns (an env whose pair episode has ended or
 reached the scoring horizon, the odd env out, every env once the quota is met) acts with the working actor, the
-policy the update is moving: those steps are on-policy training data, with their own action noise.
+policy the update is moving: those steps are on-policy training data, with their own action noise. With a scoring
+horizon, an env whose scored episode reached it runs that episode on to its natural end, and the next matched
+reset waits for those ends: a window cuts short no episode it began, and the scored policies act for the horizon
+only.
 
 :class:`ReplayedPairs` takes the incumbent's side from its record instead: the candidate replays the seeds and the
 noise of theta_k's own earlier scored episodes, so no env acts with theta_k (``gate_pairing="replay"``).
@@ -101,6 +104,8 @@ class MatchedPairs:
     _free_reset_pending: bool = field(init=False, default=False)
     _freed: bool = field(init=False, default=False)  # this candidate's free reset has happened
     _scoring_only: bool = field(init=False, default=False)  # the current window's episodes serve the gate alone
+    # (n_envs,) with a horizon, the slot envs whose episode begun at the last matched reset has not ended yet
+    _running: np.ndarray = field(init=False)
 
     def __post_init__(self) -> None:
         if self.n_envs < 1:
@@ -116,6 +121,7 @@ class MatchedPairs:
         if not self.sequential:
             self.roles[1 : 2 * self.n_slots : 2] = CANDIDATE
         self._owner = np.full((self.n_steps, self.n_envs), -1, dtype=np.int64)
+        self._running = np.zeros(self.n_envs, dtype=bool)
 
     @property
     def sequential(self) -> bool:
@@ -133,6 +139,21 @@ class MatchedPairs:
     def reset_pending(self) -> bool:
         """Whether the next rollout must start with a matched reset of all envs."""
         return self._reset_pending
+
+    def reset_due(self, scoring_only: bool = False) -> bool:
+        """Whether the pending matched reset can happen now: not while an episode that the last one began still
+        runs (past the scoring horizon, acted by the working actor), which the reset would cut. A window for the
+        gate alone (``scoring_only``: nothing of it trains) does not wait.
+        """
+        if not self._reset_pending:
+            return False
+        running = getattr(self, "_running", None)  # None in models saved before windows waited
+        return scoring_only or running is None or not bool(running.any())
+
+    @property
+    def started(self) -> bool:
+        """Whether a scored episode of the current candidate has begun (its window is under way)."""
+        return bool(self._episodes)
 
     @property
     def free_reset_pending(self) -> bool:
@@ -227,6 +248,10 @@ class MatchedPairs:
             first, second = self._new_unit(2 * slot, 2 * slot + 1)
             seeds += [first.seed, second.seed]
         seeds += [self._draw() for _ in range(self.n_envs - 2 * self.n_slots)]
+        self._running = np.zeros(self.n_envs, dtype=bool)
+        if self.horizon is not None:
+            # Without a horizon a window ends with its scored episodes' own ends: it has nothing to wait for
+            self._running[: 2 * self.n_slots] = True
         return seeds
 
     def _new_unit(self, first_env: int, second_env: int) -> tuple[_Episode, _Episode]:
@@ -275,6 +300,9 @@ class MatchedPairs:
             if dones[i] or (not self.sequential and self.horizon is not None and episode.steps >= self.horizon):
                 episode.done = True
         if not self.sequential:
+            running = getattr(self, "_running", None)
+            if running is not None:
+                running &= ~np.asarray(dones, dtype=bool)
             if self._episodes and all(e.done for e in self._episodes):
                 if self.quota_met and not self._freed:
                     # Restart apart only where that cuts no episode (every env just ended one, as fixed-length

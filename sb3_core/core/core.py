@@ -484,7 +484,7 @@ class CORE(RiskAwareOnPolicyAlgorithm):
         pairs = self._matched_pairs(env.num_envs)
         pairs.begin_rollout()
         # Before the first candidate there is nothing to judge: every env acts with the working actor
-        if pairs.reset_pending and self._candidate is not None:
+        if pairs.reset_due(self._scoring_only) and self._candidate is not None:
             self._last_obs = self._matched_reset(env, pairs)
             self._last_episode_starts = np.ones(env.num_envs, dtype=bool)
         elif self._noise_rngs is None or len(self._noise_rngs) != env.num_envs:
@@ -683,13 +683,13 @@ class CORE(RiskAwareOnPolicyAlgorithm):
             self._reset_pair_noise()
             pairs.record_first_observations(self._raw_obs(new_obs))
         elif pos + 1 < self.n_steps and (
-            (pairs.reset_pending and self._candidate is not None) or pairs.free_reset_pending
+            (pairs.reset_due(self._scoring_only) and self._candidate is not None) or pairs.free_reset_pending
         ):
             # The next window of pairs for the same candidate starts now rather than at the next rollout; or, the
             # quota met, every env restarts with a seed of its own (pair members would repeat each other's starts)
             self._bootstrap_cut_episodes(new_obs, rewards, ~np.asarray(dones, dtype=bool), new_states)
             dones[:] = True
-            if pairs.reset_pending:
+            if pairs.reset_due(self._scoring_only):
                 new_obs = self._matched_reset(env, pairs)
             else:
                 new_obs = _reset_with_seeds(env, pairs.free_reset())
@@ -744,11 +744,14 @@ class CORE(RiskAwareOnPolicyAlgorithm):
             self._gain_since_candidate += step.surrogate_gain
             if self._candidate is None and self._updates_to_candidate > 0:
                 self._updates_to_candidate -= 1
-            elif self._candidate is None:
+            elif self._candidate is None or (self._pairs is not None and not self._pairs.started):
                 # The working actor becomes the next candidate; its pairs start with the next rollout (the pairs
-                # were restarted at the last decision, and no pair runs while there is no candidate)
+                # were restarted at the last decision, and no pair runs while there is no candidate). A candidate
+                # whose window has not begun (it waits for episodes to end) gives way to this later version, so
+                # that the policy the pairs judge is as fresh as their start allows
+                previous_gain = self._candidate_gain if self._candidate is not None else 0.0
                 self._candidate = self.actor_state()
-                self._candidate_gain = self._gain_since_candidate
+                self._candidate_gain = previous_gain + self._gain_since_candidate
                 self._gain_since_candidate = 0.0
             if getattr(self, "gate_final_decision", False) and self.num_timesteps >= self._total_timesteps:
                 # The last iteration of learn(): this update has no next rollout to be judged in
@@ -954,7 +957,7 @@ class CORE(RiskAwareOnPolicyAlgorithm):
                 uncertainty.fill(0.0)
                 pairs.begin_rollout()
                 pos = 0
-                if pairs.reset_pending:
+                if pairs.reset_due(scoring_only=True):
                     self._last_obs = self._matched_reset(env, pairs)
                     self._last_episode_starts = np.ones(env.num_envs, dtype=bool)
             with th.no_grad():
