@@ -1,0 +1,75 @@
+"""Who acts in a gated run's training rollouts? The share of env steps acted by the working actor (the policy the
+update moves), by a candidate that is the working actor itself (no update since it was taken), by a frozen
+candidate (taken some updates ago, waiting for its pairs to complete) and by theta_k (the incumbent's side of a
+live pair).
+
+A step a frozen candidate or theta_k acted is training data from a policy other than the one the update starts
+from: the update corrects it with the behaviour log-probabilities (truncated), but the older that policy, the
+less the step is worth to the learner. CORE trains on a fast lane at the settings of ``learner_parity.py`` (the
+lane's paired gate, with ``--overrides`` on top), one run per seed; the counts cover every rollout step of
+``learn()`` (the final decision's gate-only steps are not training data and are not counted).
+
+    python benchmarks/gate_staleness.py --lane CartPoleNoVel --variant nominal --seeds 4
+    python benchmarks/gate_staleness.py --lane CartPoleNoVel --seeds 4 --overrides '{"gate_horizon": 100}'
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+from typing import Any
+
+from learner_parity import LANES, VARIANTS, build_run
+
+ACTORS = ("working actor", "candidate = working actor", "frozen candidate", "theta_k")
+
+
+def count_actors(lane: str, variant: str, seed: int, overrides: dict[str, Any]) -> dict[str, Any]:
+    import torch as th
+
+    from sb3_core import CORE
+    from sb3_core.common.pairing import CANDIDATE, INCUMBENT, WORKING
+
+    th.set_num_threads(1)
+    counts = dict.fromkeys(ACTORS, 0)
+
+    class Counted(CORE):
+        def _act(self, obs, rnn_states, episode_starts):  # type: ignore[no-untyped-def]
+            out = super()._act(obs, rnn_states, episode_starts)
+            if self._scoring_only:
+                return out
+            n_envs = len(episode_starts)
+            if not (self._paired and self._acting is not None and self._pairs is not None):
+                counts["working actor"] += n_envs
+                return out
+            roles = self._pairs.acting_roles()
+            counts["working actor"] += int((roles == WORKING).sum())
+            counts["theta_k"] += int((roles == INCUMBENT).sum())
+            side = "candidate = working actor" if self._candidate_is_working else "frozen candidate"
+            counts[side] += int((roles == CANDIDATE).sum())
+            return out
+
+    run = build_run(lane, variant, "core", seed, overrides=overrides, algo=Counted)
+    run.model.learn(int(run.zoo["n_timesteps"]))
+    return {"counts": counts, "gate_counts": dict(run.model.gate_counts)}
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    parser.add_argument("--lane", default="CartPoleNoVel", choices=list(LANES))
+    parser.add_argument("--variant", default="nominal", choices=list(VARIANTS))
+    parser.add_argument("--seeds", nargs="+", type=int, default=[1])
+    parser.add_argument("--overrides", default="{}", help="CORE keyword arguments on top of the lane's, as JSON")
+    args = parser.parse_args()
+    overrides = json.loads(args.overrides)
+    print(f"{args.lane} {args.variant}, the lane's gate with {overrides or 'no overrides'}: share of training steps")
+    print(f"{'seed':>5} " + " ".join(f"{a:>26}" for a in ACTORS) + "   decisions")
+    for seed in args.seeds:
+        result = count_actors(args.lane, args.variant, seed, overrides)
+        total = sum(result["counts"].values())
+        shares = " ".join(f"{result['counts'][a] / total:>26.1%}" for a in ACTORS)
+        print(f"{seed:>5} {shares}   {result['gate_counts']} of {total} steps")
+
+
+if __name__ == "__main__":
+    main()
