@@ -7,7 +7,8 @@ A step a frozen candidate or theta_k acted is training data from a policy other 
 from: the update corrects it with the behaviour log-probabilities (truncated), but the older that policy, the
 less the step is worth to the learner. CORE trains on a fast lane at the settings of ``learner_parity.py`` (the
 lane's paired gate, with ``--overrides`` on top), one run per seed; the counts cover every rollout step of
-``learn()`` (the final decision's gate-only steps are not training data and are not counted).
+``learn()`` (the final decision's gate-only steps are not training data and are not counted). Also printed: the
+share of those steps in episodes that a matched reset cut short (the env did not end them), and their mean length.
 
     python benchmarks/gate_staleness.py --lane CartPoleNoVel --variant nominal --seeds 4
     python benchmarks/gate_staleness.py --lane CartPoleNoVel --seeds 4 --overrides '{"gate_horizon": 100}'
@@ -19,6 +20,7 @@ import argparse
 import json
 from typing import Any
 
+import numpy as np
 from learner_parity import LANES, VARIANTS, build_run
 
 ACTORS = ("working actor", "candidate = working actor", "frozen candidate", "theta_k")
@@ -32,8 +34,33 @@ def count_actors(lane: str, variant: str, seed: int, overrides: dict[str, Any]) 
 
     th.set_num_threads(1)
     counts = dict.fromkeys(ACTORS, 0)
+    ended: dict[str, list[int]] = {"natural": [], "cut": []}
 
     class Counted(CORE):
+        lengths: np.ndarray | None = None
+
+        def _on_rollout_start(self, env):  # type: ignore[no-untyped-def]
+            if self.lengths is None:
+                self.lengths = np.zeros(env.num_envs, dtype=np.int64)
+            resets = self.matched_resets
+            super()._on_rollout_start(env)
+            if self.matched_resets > resets and not self._scoring_only:
+                # The reset at the rollout's start cut every running episode
+                ended["cut"] += [int(n) for n in self.lengths if n > 0]
+                self.lengths[:] = 0
+
+        def _on_env_step(self, env, pos, new_obs, rewards, dones, new_states):  # type: ignore[no-untyped-def]
+            by_env = np.asarray(dones, dtype=bool).copy()
+            new_obs = super()._on_env_step(env, pos, new_obs, rewards, dones, new_states)
+            assert self.lengths is not None
+            self.lengths += 1
+            over = np.asarray(dones, dtype=bool)
+            if not self._scoring_only:
+                ended["natural"] += [int(n) for n in self.lengths[by_env]]
+                ended["cut"] += [int(n) for n in self.lengths[over & ~by_env]]
+            self.lengths[over] = 0
+            return new_obs
+
         def _act(self, obs, rnn_states, episode_starts):  # type: ignore[no-untyped-def]
             out = super()._act(obs, rnn_states, episode_starts)
             if self._scoring_only:
@@ -51,7 +78,14 @@ def count_actors(lane: str, variant: str, seed: int, overrides: dict[str, Any]) 
 
     run = build_run(lane, variant, "core", seed, overrides=overrides, algo=Counted)
     run.model.learn(int(run.zoo["n_timesteps"]))
-    return {"counts": counts, "gate_counts": dict(run.model.gate_counts)}
+    cut, natural = np.array(ended["cut"]), np.array(ended["natural"])
+    return {
+        "counts": counts,
+        "gate_counts": dict(run.model.gate_counts),
+        "cut_share": float(cut.sum() / max(1, cut.sum() + natural.sum())),
+        "cut_mean_length": float(cut.mean()) if len(cut) else 0.0,
+        "episodes": {"natural": len(natural), "cut": len(cut)},
+    }
 
 
 def main() -> None:
@@ -69,6 +103,11 @@ def main() -> None:
         total = sum(result["counts"].values())
         shares = " ".join(f"{result['counts'][a] / total:>26.1%}" for a in ACTORS)
         print(f"{seed:>5} {shares}   {result['gate_counts']} of {total} steps")
+        print(
+            f"      episodes: {result['episodes']['natural']} ended by the env, {result['episodes']['cut']} cut by a "
+            f"matched reset ({result['cut_share']:.1%} of the steps, {result['cut_mean_length']:.0f} steps long "
+            "on average)"
+        )
 
 
 if __name__ == "__main__":
