@@ -105,7 +105,8 @@ class CORE(RiskAwareOnPolicyAlgorithm):
         the training environment's id (its registered spec)
     :param gate_env_kwargs: separate mode: keyword arguments of ``gym.make`` when ``gate_env`` is an id
     :param gate_horizon: score only the first ``gate_horizon`` steps of each paired episode (separate mode: cap
-        the gate episodes); None: whole episodes
+        the gate episodes); None: whole episodes. Paired mode: past the horizon the working actor runs the
+        episode on, and the next window waits for its end
     :param gate_pair_slots: paired mode: the most pairs that run scored episodes at once (None: every pair of envs,
         ``n_envs // 2``). The envs past the slots always act with the working actor. While pairs run, the other
         envs' steps are the working actor's only on-policy data: with as many pairs as envs / 2 and episodes longer
