@@ -194,6 +194,9 @@ FACTORS: dict[str, tuple[str, dict[str, Any]] | tuple[str, dict[str, Any], type]
     # The lane's gate without the rollback's pivot (learning rate and epsilon x 0.8 per rollback, down to 1/2): on
     # CartPole about half the decisions roll back, so the working actor learns at a shrunk step much of the run
     "gate_no_pivot": ("core", {"pivot_factor": 1.0}),
+    # ... and the lane's gate now (on CartPole replayed pairs) with two slots: a frozen candidate acts on at most half
+    # the envs, and a decision on four pairs takes two windows (gate_pair_slots_2's runs are of split pairs)
+    "gate_replay_pair_slots_2": ("core", {"gate_pair_slots": 2}),
     # Diagnostics (pendulum lanes, no gate): every episode of envs 2i and 2i + 1 starts from one seed, as pair
     # members' do (one initial state, one shift condition, each env its own noise); the control restarts every env
     # with a seed of its own at the same steps (see diagnostic_models.py)
