@@ -88,6 +88,7 @@ GATE_LANE_KEYS = (
     "gate_kwargs",
     "gate_horizon",
     "gate_pairing",
+    "gate_pair_slots",
     "gate_final_decision",
 )
 #: ... of which these configure the gate alone

@@ -65,7 +65,7 @@ sb3_core/PendulumNoVel-Shift-Severe-v0: *pendulum_shift
 sb3_core/PendulumNoVel-Shift-CoShift-v0: *pendulum_shift
 
 # Fast lane: CartPole-v1 observing (x, theta) only; 500-step episodes.
-sb3_core/CartPoleNoVel-v0: &cartpole
+sb3_core/CartPoleNoVel-Shift-v0: &cartpole
   # RL-Zoo's tuned ppo_lstm settings of CartPoleNoVel-v1 (rl_zoo3/hyperparams/ppo_lstm.yml)
   n_timesteps: !!float 1e5
   policy: 'MlpLstmPolicy'
@@ -96,7 +96,14 @@ sb3_core/CartPoleNoVel-v0: &cartpole
   # against 473.6 / 369.8 / 434.5 (benchmarks/learner_factors.py gate_replay)
   gate_pairing: 'replay'
   policy_kwargs: "dict(ortho_init=False, activation_fn=nn.ReLU, lstm_hidden_size=64, net_arch=dict(pi=[64], vf=[64]))"
-sb3_core/CartPoleNoVel-Shift-v0: *cartpole
+sb3_core/CartPoleNoVel-v0:
+  <<: *cartpole
+  # Two pair slots of four (four of the eight envs run scored episodes): with every slot a window's candidate,
+  # frozen for up to 16 updates while its 500-step episodes run, acted 74% of the learner's steps, and two seeds of
+  # five stayed below 500; with two slots all five reach 500, as without the gate (benchmarks/gate_staleness.py,
+  # learner_factors.py gate_replay_pair_slots_2, chosen on seeds 1-5). Under the shift two slots failed: 245.4 /
+  # 60.6 / 120.9 against 324.7 / 281.4 / 286.2, so the shifted ids keep every slot
+  gate_pair_slots: 2
 sb3_core/CartPoleNoVel-Shift-Mild-v0: *cartpole
 sb3_core/CartPoleNoVel-Shift-Severe-v0: *cartpole
 sb3_core/CartPoleNoVel-Shift-CoShift-v0: *cartpole
