@@ -678,19 +678,18 @@ class CORE(RiskAwareOnPolicyAlgorithm):
         vec_normalize = self.get_vec_normalize_env()
         raw_rewards = vec_normalize.get_original_reward() if vec_normalize is not None else rewards
         reseed = pairs.step(pos, raw_rewards, dones)
+        reset_due = pairs.reset_due(self._scoring_only)
         if reseed is not None:
             new_obs = _reset_with_seeds(env, [reseed])
             self._noise_rngs = [self._noise_stream(pairs, reseed, int(pairs.roles[0]))]
             self._reset_pair_noise()
             pairs.record_first_observations(self._raw_obs(new_obs))
-        elif pos + 1 < self.n_steps and (
-            (pairs.reset_due(self._scoring_only) and self._candidate is not None) or pairs.free_reset_pending
-        ):
+        elif pos + 1 < self.n_steps and ((reset_due and self._candidate is not None) or pairs.free_reset_pending):
             # The next window of pairs for the same candidate starts now rather than at the next rollout; or, the
             # quota met, every env restarts with a seed of its own (pair members would repeat each other's starts)
             self._bootstrap_cut_episodes(new_obs, rewards, ~np.asarray(dones, dtype=bool), new_states)
             dones[:] = True
-            if pairs.reset_due(self._scoring_only):
+            if reset_due:
                 new_obs = self._matched_reset(env, pairs)
             else:
                 new_obs = _reset_with_seeds(env, pairs.free_reset())
