@@ -307,26 +307,17 @@ def _gate_summary(model: Any) -> dict[str, Any] | None:
     }
 
 
-def _git_commit() -> str:
-    import subprocess
-
-    try:
-        done = subprocess.run(["git", "rev-parse", "HEAD"], capture_output=True, text=True, check=True, timeout=10)
-    except (OSError, subprocess.SubprocessError):
-        return ""
-    return done.stdout.strip()
-
-
 def _versions() -> dict[str, str]:
     import sb3_contrib
     import stable_baselines3
     import torch
 
     import sb3_core
+    from sb3_core.evidence.sweep import code_commit
 
     return {
         # The commit the run's code came from (SB3_CORE_COMMIT when run from a copy of the tree without git)
-        "sb3_core_commit": os.environ.get("SB3_CORE_COMMIT") or _git_commit(),
+        "sb3_core_commit": code_commit(),
         "sb3_core": sb3_core.__version__,
         "stable_baselines3": stable_baselines3.__version__,
         "sb3_contrib": sb3_contrib.__version__,

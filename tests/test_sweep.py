@@ -315,13 +315,22 @@ def test_checkpoint_warnings_of_a_run_are_shown_and_recorded(tmp_path):
     assert "1 warning(s), first sb3_core.common.checkpoints.CheckpointWarning: skipping damaged" in progress.getvalue()
 
 
-def test_code_commit_is_the_checkout_head_without_the_variable(monkeypatch):
+def test_code_commit_is_the_checkouts_head_or_empty_outside_one(tmp_path, monkeypatch):
     import subprocess
 
     monkeypatch.delenv("SB3_CORE_COMMIT", raising=False)
-    root = os.path.dirname(os.path.dirname(os.path.abspath(sweep.__file__)))
-    try:
-        head = subprocess.run(["git", "rev-parse", "HEAD"], cwd=root, capture_output=True, text=True, check=True)
-    except (OSError, subprocess.CalledProcessError):
-        pytest.skip("sb3_core is not in a git checkout here")
-    assert sweep._code_commit() == head.stdout.strip()
+    repo = tmp_path / "repo"
+    repo.mkdir()
+    git = ["git", "-c", "user.name=t", "-c", "user.email=t@example.com"]
+    subprocess.run([*git, "init", "-q"], cwd=repo, check=True)
+    (repo / "f.txt").write_text("x")
+    subprocess.run([*git, "add", "f.txt"], cwd=repo, check=True)
+    subprocess.run([*git, "commit", "-q", "-m", "one"], cwd=repo, check=True)
+    head = subprocess.run(["git", "rev-parse", "HEAD"], cwd=repo, capture_output=True, text=True, check=True)
+    assert sweep.code_commit(str(repo)) == head.stdout.strip() and len(head.stdout.strip()) == 40
+    outside = tmp_path / "plain"
+    outside.mkdir()
+    monkeypatch.setenv("GIT_CEILING_DIRECTORIES", str(tmp_path))  # no checkout above it counts either
+    assert sweep.code_commit(str(outside)) == ""
+    monkeypatch.setenv("SB3_CORE_COMMIT", "abc")
+    assert sweep.code_commit(str(repo)) == "abc"

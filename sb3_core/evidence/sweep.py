@@ -425,23 +425,21 @@ def load_entry(run: RunSpec) -> dict[str, Any]:
     return dict(resolve_run(run).hyperparams)
 
 
-def _code_commit() -> str:
-    """The git commit the running sb3_core came from: ``SB3_CORE_COMMIT`` when set (a copy of the tree without
-    git), else the package checkout's HEAD, else "" (an installed wheel)."""
+def code_commit(directory: str | None = None) -> str:
+    """The git commit the running code came from: ``SB3_CORE_COMMIT`` when set (a copy of the tree without git),
+    else the HEAD of the checkout that holds ``directory`` (default: the sb3_core package's), else "" (not in a git
+    checkout, as an installed wheel)."""
     import subprocess
 
     if os.environ.get("SB3_CORE_COMMIT"):
         return os.environ["SB3_CORE_COMMIT"]
-    import sb3_core
+    if directory is None:
+        import sb3_core
 
+        directory = os.path.dirname(os.path.abspath(sb3_core.__file__))
     try:
         done = subprocess.run(
-            ["git", "rev-parse", "HEAD"],
-            cwd=os.path.dirname(os.path.abspath(sb3_core.__file__)),
-            capture_output=True,
-            text=True,
-            check=True,
-            timeout=10,
+            ["git", "rev-parse", "HEAD"], cwd=directory, capture_output=True, text=True, check=True, timeout=10
         )
     except (OSError, subprocess.SubprocessError):
         return ""
@@ -458,7 +456,7 @@ def _versions(task: str) -> dict[str, str]:
 
     out = {
         "sb3_core": sb3_core.__version__,
-        "sb3_core_commit": _code_commit(),
+        "sb3_core_commit": code_commit(),
         "stable_baselines3": stable_baselines3.__version__,
         "sb3_contrib": sb3_contrib.__version__,
         "torch": torch.__version__,
