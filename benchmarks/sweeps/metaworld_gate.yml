@@ -2,8 +2,8 @@
 # gate (extra matched gate episodes, counted in the budget), at equal total env steps: 3 tasks (reach,
 # button-press, faucet-open) x 3 seeds x 200k steps (the budget of the one-task run in metaworld_gate_reach.yml),
 # scored on 10 held-out matched seeds under the nominal, moderate and severe presets (moderate is the headline).
-# 27 runs of 5-10 min each with two workers on a 2-core machine: run it in the background; it resumes where it
-# stopped, whole seeds first.
+# 27 runs of about 24 min each with two workers on a 2-core machine (about 5.4 hours): run it in the background;
+# it resumes where it stopped, whole seeds first.
 #   python -m sb3_core.evidence sweep benchmarks/sweeps/metaworld_gate.yml --out benchmarks/results/metaworld_gate --workers 2
 suite: metaworld-subset
 name: metaworld-gate
