@@ -27,6 +27,7 @@ from __future__ import annotations
 
 import argparse
 import copy
+import os
 import pathlib
 import platform
 import sys
@@ -280,6 +281,22 @@ def has_row(runs: list[Run], row: str) -> bool:
     return any(r in run.seconds for run in runs for r in rows) or row == "other"
 
 
+def load_average_line() -> str:
+    """The machine's load when a report ends: other processes slow every method of one run alike, so a report's
+    ratios hold under load, its absolute times do not."""
+    return f"load average at the end (1, 5, 15 min): {', '.join(f'{x:.2f}' for x in os.getloadavg())}"
+
+
+def emit_report(lines: list[str], out: str | os.PathLike[str] | None) -> None:
+    """Print a benchmark's report, and write it to ``out`` too (its folder created) when given."""
+    text = "\n".join(lines)
+    print(text)
+    if out is not None:
+        path = pathlib.Path(out)
+        path.parent.mkdir(parents=True, exist_ok=True)
+        path.write_text(text + "\n")
+
+
 def median_ratio(a: list[float], b: list[float]) -> float:
     return float(np.median(np.array(a) / np.array(b)))
 
@@ -447,11 +464,7 @@ def main() -> None:
             runs[name].append(measure_method(spec, args.env, args.seed, budget))
             _progress(round_, args.rounds, name, runs[name][-1].rate)
 
-    lines = report(args, specs, ceiling, runs, budget)
-    print("\n".join(lines))
-    if args.out is not None:
-        args.out.parent.mkdir(parents=True, exist_ok=True)
-        args.out.write_text("\n".join(lines) + "\n")
+    emit_report(report(args, specs, ceiling, runs, budget), args.out)
 
 
 if __name__ == "__main__":

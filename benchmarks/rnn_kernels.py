@@ -12,9 +12,12 @@ sizes (hidden 64, one layer) and the paper's (2 x 128), one torch thread, and pr
 from __future__ import annotations
 
 import argparse
-import os
 import pathlib
+import sys
 import time
+
+sys.path.insert(0, str(pathlib.Path(__file__).resolve().parent))
+from core_speed import emit_report, load_average_line  # noqa: E402
 
 SIZES = ((64, 1), (128, 2))
 
@@ -65,11 +68,8 @@ def main() -> None:
         lines.append(
             f"hidden {hidden} x {layers}: LSTM {lstm * 1e3:.2f} ms, GRU {gru * 1e3:.2f} ms, GRU / LSTM {gru / lstm:.1f}"
         )
-    lines.append(f"load average at the end (1, 5, 15 min): {', '.join(f'{x:.2f}' for x in os.getloadavg())}")
-    text = "\n".join(lines)
-    print(text)
-    if args.out:
-        pathlib.Path(args.out).write_text(text + "\n")
+    lines.append(load_average_line())
+    emit_report(lines, args.out)
 
 
 if __name__ == "__main__":

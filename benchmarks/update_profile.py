@@ -24,7 +24,6 @@ kernels and the ensemble's products are work that PPO's MLP does not have.
 from __future__ import annotations
 
 import argparse
-import os
 import pathlib
 import platform
 import statistics
@@ -35,7 +34,7 @@ from collections import defaultdict
 from typing import Any
 
 sys.path.insert(0, str(pathlib.Path(__file__).resolve().parent))
-from core_speed import N_ENVS, N_STEPS, method_specs  # noqa: E402
+from core_speed import N_ENVS, N_STEPS, emit_report, load_average_line, method_specs  # noqa: E402
 from core_speed import build_model as build_speed_model  # noqa: E402
 
 METHODS = ("CORE no gate", "RecurrentPPO", "PPO")
@@ -115,8 +114,7 @@ def main() -> None:
         f"sizes {args.sizes}, seed {args.seed}",
         f"python {platform.python_version()}, torch {th.__version__}, "
         f"stable-baselines3 {stable_baselines3.__version__}",
-        # Other processes on the machine slow every method alike; the ratios below are taken in this one run
-        f"load average at the end (1, 5, 15 min): {', '.join(f'{x:.2f}' for x in os.getloadavg())}",
+        load_average_line(),
         "",
         f"{'':26}" + "".join(f"{name:>24}" for name in METHODS),
         f"{'train() wall s (median)':26}" + "".join(f"{statistics.median(walls[n]):>24.3f}" for n in METHODS),
@@ -134,10 +132,7 @@ def main() -> None:
         f"CORE's recurrent kernels and matrix products alone / PPO's whole profiled update: "
         f"{floor / sum(kinds[ppo].values()):.2f}",
     ]
-    text = "\n".join(lines)
-    print(text)
-    if args.out:
-        pathlib.Path(args.out).write_text(text + "\n")
+    emit_report(lines, args.out)
 
 
 if __name__ == "__main__":
