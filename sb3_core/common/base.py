@@ -28,6 +28,7 @@ from stable_baselines3.common.utils import explained_variance, obs_as_tensor, up
 from stable_baselines3.common.vec_env import VecEnv
 
 from sb3_core.common import ensemble_math, risk
+from sb3_core.common import surrogate as surrogate_math
 from sb3_core.common.buffers import ChunkedDictRolloutBuffer, ChunkedRolloutBuffer, ChunkSamples
 from sb3_core.common.persistence import CheckpointError, atomic_save, checked_load
 from sb3_core.common.policies import POLICY_ALIASES, RecurrentEnsemblePolicy
@@ -653,13 +654,15 @@ class RiskAwareOnPolicyAlgorithm(OnPolicyAlgorithm):
                 # Decoupled clipping: the ratio is taken to the proximal policy (the actor this update started
                 # from) and the behaviour policy's samples are importance-weighted into it, the weight truncated at
                 # max_behaviour_weight (1 by default). Where the two are one policy (every rollout step acted with
-                # the actor being updated) the weight is exactly 1 and this is PPO's clipped surrogate
+                # the actor being updated) the weight is exactly 1 and this is PPO's clipped surrogate. The ratio is
+                # capped below float32's overflow: on another policy's step it can overflow where the weight is 0
                 log_ratio = log_prob - batch.proximal_log_prob
-                ratio = th.exp(log_ratio)
-                weight = th.exp(batch.proximal_log_prob - batch.old_log_prob).clamp(max=self.max_behaviour_weight)
+                ratio = surrogate_math.capped_ratio(log_ratio)
+                weight = surrogate_math.behaviour_weight(
+                    batch.proximal_log_prob, batch.old_log_prob, self.max_behaviour_weight
+                )
                 weight = weight * batch.actor_weight
-                surrogate = th.min(advantages * ratio, advantages * th.clamp(ratio, 1 - clip_range, 1 + clip_range))
-                policy_loss = -(weight * surrogate).mean()
+                policy_loss = -surrogate_math.decoupled_clipped_surrogate(advantages, ratio, weight, clip_range).mean()
                 # U(theta) = E_{a ~ pi_theta}[Var_m Q(h, a)], estimated with the likelihood ratio on rollout actions
                 uncertainty_penalty = (weight * ratio * batch.uncertainty).mean()
                 entropy = dist.entropy()
@@ -667,7 +670,7 @@ class RiskAwareOnPolicyAlgorithm(OnPolicyAlgorithm):
                 loss = policy_loss + beta * uncertainty_penalty + self.ent_coef * entropy_loss
                 self._check_finite(loss, "actor loss")
                 with th.no_grad():
-                    approx_kl = float(th.mean((ratio - 1) - log_ratio).item())
+                    approx_kl = float(surrogate_math.weighted_approx_kl(ratio, log_ratio, weight).item())
                 if early_stop_kl is not None and approx_kl > 1.5 * early_stop_kl:
                     # Further steps would leave the trust region (SB3's target_kl rule)
                     stop = True
@@ -679,7 +682,7 @@ class RiskAwareOnPolicyAlgorithm(OnPolicyAlgorithm):
                 pg_losses.append(policy_loss.item())
                 penalties.append(uncertainty_penalty.item())
                 entropies.append(-entropy_loss.item())
-                clip_fractions.append(float(th.mean((th.abs(ratio - 1) > clip_range).float()).item()))
+                clip_fractions.append(float(surrogate_math.clip_fraction(ratio.detach(), clip_range).item()))
                 approx_kls.append(approx_kl)
             if stop:
                 break
@@ -806,8 +809,11 @@ class RiskAwareOnPolicyAlgorithm(OnPolicyAlgorithm):
                     batch.observations, batch.rnn_states.pi, batch.sequence_mask
                 )
                 kls.append(self._kl_to(dist, ref))
-                ratio = th.exp(dist.log_prob(self._policy_actions(batch)) - batch.proximal_log_prob)
-                weight = th.exp(batch.proximal_log_prob - batch.old_log_prob).clamp(max=self.max_behaviour_weight)
+                log_ratio = dist.log_prob(self._policy_actions(batch)) - batch.proximal_log_prob
+                ratio = surrogate_math.capped_ratio(log_ratio)
+                weight = surrogate_math.behaviour_weight(
+                    batch.proximal_log_prob, batch.old_log_prob, self.max_behaviour_weight
+                )
                 weight = weight * batch.actor_weight
                 advantages = th.as_tensor(gae[batch.flat_index.cpu().numpy()], device=self.device)
                 gains.append(weight * (ratio - 1.0) * advantages)
