@@ -656,12 +656,7 @@ class RiskAwareOnPolicyAlgorithm(OnPolicyAlgorithm):
                 # max_behaviour_weight (1 by default). Where the two are one policy (every rollout step acted with
                 # the actor being updated) the weight is exactly 1 and this is PPO's clipped surrogate. The ratio is
                 # capped below float32's overflow: on another policy's step it can overflow where the weight is 0
-                log_ratio = log_prob - batch.proximal_log_prob
-                ratio = surrogate_math.capped_ratio(log_ratio)
-                weight = surrogate_math.behaviour_weight(
-                    batch.proximal_log_prob, batch.old_log_prob, self.max_behaviour_weight
-                )
-                weight = weight * batch.actor_weight
+                log_ratio, ratio, weight = self._importance_terms(log_prob, batch)
                 policy_loss = -surrogate_math.decoupled_clipped_surrogate(advantages, ratio, weight, clip_range).mean()
                 # U(theta) = E_{a ~ pi_theta}[Var_m Q(h, a)], estimated with the likelihood ratio on rollout actions
                 uncertainty_penalty = (weight * ratio * batch.uncertainty).mean()
@@ -698,6 +693,13 @@ class RiskAwareOnPolicyAlgorithm(OnPolicyAlgorithm):
         if hasattr(policy, "log_std"):
             logs["train/std"] = float(th.exp(policy.log_std).mean().item())
         return logs
+
+    def _importance_terms(self, log_prob: th.Tensor, batch: ChunkSamples) -> tuple[th.Tensor, th.Tensor, th.Tensor]:
+        """A batch's log r, r (capped, :func:`~sb3_core.common.surrogate.capped_ratio`) and w against the update's
+        proximal policy: w is the truncated behaviour weight times the step's actor weight (decoupled clipping)."""
+        log_ratio = log_prob - batch.proximal_log_prob
+        weight = surrogate_math.behaviour_weight(batch.proximal_log_prob, batch.old_log_prob, self.max_behaviour_weight)
+        return log_ratio, surrogate_math.capped_ratio(log_ratio), weight * batch.actor_weight
 
     def _policy_actions(self, batch: ChunkSamples) -> th.Tensor:
         """The batch's actions as the action distribution takes them (indices for Discrete)."""
@@ -809,12 +811,7 @@ class RiskAwareOnPolicyAlgorithm(OnPolicyAlgorithm):
                     batch.observations, batch.rnn_states.pi, batch.sequence_mask
                 )
                 kls.append(self._kl_to(dist, ref))
-                log_ratio = dist.log_prob(self._policy_actions(batch)) - batch.proximal_log_prob
-                ratio = surrogate_math.capped_ratio(log_ratio)
-                weight = surrogate_math.behaviour_weight(
-                    batch.proximal_log_prob, batch.old_log_prob, self.max_behaviour_weight
-                )
-                weight = weight * batch.actor_weight
+                _, ratio, weight = self._importance_terms(dist.log_prob(self._policy_actions(batch)), batch)
                 advantages = th.as_tensor(gae[batch.flat_index.cpu().numpy()], device=self.device)
                 gains.append(weight * (ratio - 1.0) * advantages)
         gain = float(th.cat(gains).mean().item()) * self._reward_scale()
