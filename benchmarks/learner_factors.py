@@ -183,6 +183,10 @@ FACTORS: dict[str, tuple[str, dict[str, Any]] | tuple[str, dict[str, Any], type]
     # the steps with whole 200-step episodes; 20% and 10% with H = 100 and 50)
     "gate_horizon_100": ("core", {"gate_horizon": 100}),
     "gate_horizon_50": ("core", {"gate_horizon": 50}),
+    # ... and the windows cut at the horizon: every env restarts once a window's pairs reach 50 steps, so the two
+    # members of a pair share a start and a shift condition for 50 steps (10% of a pendulum rollout with four pairs
+    # a decision) rather than a whole 200-step episode (39%); the rest of the rollout starts apart
+    "gate_cut_50": ("core", {"gate_horizon": 50, "gate_cut_at_horizon": True}),
     # The incumbent's side of each pair replayed from its own scored episodes of earlier rollouts: no env acts with
     # theta_k, and no episode start repeats another within a rollout (gate_pairing="replay")
     "gate_replay": ("core", {"gate_pairing": "replay"}),

@@ -87,6 +87,7 @@ GATE_LANE_KEYS = (
     "gate_profile",
     "gate_kwargs",
     "gate_horizon",
+    "gate_cut_at_horizon",
     "gate_pairing",
     "gate_pair_slots",
     "gate_final_decision",

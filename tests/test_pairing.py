@@ -115,6 +115,36 @@ def test_a_window_with_a_horizon_waits_for_its_episodes_to_end() -> None:
     assert not pairs.reset_pending and pairs.acting_roles().tolist() == [INCUMBENT, CANDIDATE]
 
 
+def test_a_window_cut_at_the_horizon_ends_there_and_the_envs_then_restart_apart() -> None:
+    pairs = MatchedPairs(n_envs=2, n_steps=8, horizon=2, seed=0, quota=2, cut_at_horizon=True)
+    first_seeds = pairs.matched_reset()
+    pairs.begin_rollout()
+    for t in range(2):
+        pairs.step(t, np.ones(2), np.zeros(2, dtype=bool))
+    # The pair is complete at the horizon and the second window is due at once: its reset cuts the episodes
+    assert pairs.n_complete == 1 and pairs.reset_due() and not pairs.free_reset_pending
+    second_seeds = pairs.matched_reset()
+    assert first_seeds[0] == first_seeds[1] and second_seeds[0] == second_seeds[1] != first_seeds[0]
+    for t in range(2, 4):
+        pairs.step(t, np.full(2, 2.0), np.zeros(2, dtype=bool))
+    # The quota met mid-episode: every env restarts with a seed of its own now (no episode has ended)
+    assert pairs.quota_met and pairs.free_reset_pending and not pairs.reset_pending
+    apart = pairs.free_reset()
+    assert len(set(apart)) == 2 and pairs.acting_roles().tolist() == [WORKING, WORKING]
+    np.testing.assert_allclose(pairs.take().candidate_returns, [2.0, 4.0])
+
+
+def test_cut_at_horizon_needs_a_horizon_and_pairs_of_envs() -> None:
+    with pytest.raises(ValueError, match="cut_at_horizon needs a horizon"):
+        MatchedPairs(n_envs=2, n_steps=8, cut_at_horizon=True)
+    with pytest.raises(ValueError, match="cut_at_horizon needs a horizon"):
+        MatchedPairs(n_envs=1, n_steps=8, horizon=2, cut_at_horizon=True)
+    with pytest.raises(ValueError, match="gate_cut_at_horizon=True cuts the paired windows"):
+        CORE("MlpLstmPolicy", LANE, gate_cut_at_horizon=True)
+    with pytest.raises(ValueError, match="gate_cut_at_horizon=True cuts the paired windows"):
+        CORE("MlpLstmPolicy", LANE, gate_mode="separate", gate_horizon=8, gate_cut_at_horizon=True)
+
+
 def test_without_a_horizon_a_window_ends_with_its_episodes() -> None:
     pairs = MatchedPairs(n_envs=4, n_steps=8, seed=0, quota=4)
     pairs.matched_reset()
@@ -598,6 +628,21 @@ def test_with_a_horizon_no_window_cuts_its_episodes_and_its_candidate_is_fresh()
     model.learn(3_000)
     assert len(model.unended_at_reset) >= 5 and model.unended_at_reset == [0] * len(model.unended_at_reset)
     assert len(model.fresh_at_start) >= 3 and all(model.fresh_at_start)
+
+
+def test_windows_cut_at_the_horizon_restart_every_env_there() -> None:
+    # Four pendulum envs, two slots, two pairs a decision, horizon 8: the window's episodes (one seed per pair)
+    # are cut at step 8, and the envs restart apart at once; the decisions score 8-step pairs
+    model, recorder = _pendulum_pairs(64, 4, gate_horizon=8, gate_cut_at_horizon=True, gate_final_decision=False)
+    starts = model.rollout_buffer.episode_starts
+    for env in range(4):
+        assert np.flatnonzero(starts[:, env] > 0.5).tolist() == [0, 8]
+    obs = model.rollout_buffer.observations
+    np.testing.assert_array_equal(obs[0, 0], obs[0, 1])
+    np.testing.assert_array_equal(obs[0, 2], obs[0, 3])
+    assert not np.array_equal(obs[8, 0], obs[8, 1]) and not np.array_equal(obs[8, 2], obs[8, 3])
+    assert len(recorder.records) >= 2 and all(r.n_pairs == 2 for r in recorder.records)
+    assert model._pairs is not None and model.longest_scored_episode == 8
 
 
 def test_gate_every_spaces_the_candidates_and_their_pairs() -> None:

@@ -13,7 +13,9 @@ reached the scoring horizon, the odd env out, every env once the quota is met) a
 policy the update is moving: those steps are on-policy training data, with their own action noise. With a scoring
 horizon, an env whose scored episode reached it runs that episode on to its natural end, and the next matched
 reset waits for those ends: a window cuts short no episode it began, and the scored policies act for the horizon
-only.
+only. With ``cut_at_horizon`` the window ends at the horizon instead: every env restarts at once (the next
+window's matched reset, or, the quota met, seeds of their own), so the two members of a pair share their initial
+state and shift condition for ``horizon`` steps, not for a whole episode of training data.
 
 :class:`ReplayedPairs` takes the incumbent's side from its record instead: the candidate replays the seeds and the
 noise of theta_k's own earlier scored episodes, so no env acts with theta_k (``gate_pairing="replay"``).
@@ -87,6 +89,8 @@ class MatchedPairs:
         go on until the candidate changes)
     :param max_slots: the most pairs scored at once (None: ``n_envs // 2``); the envs past the slots never run a
         scored episode and always act with the working actor, so it keeps on-policy data while pairs run
+    :param cut_at_horizon: with a horizon, end a window as soon as its scored episodes reach it: the next reset
+        (matched, or each env its own once the quota is met) is due then and cuts the running episodes
     """
 
     n_envs: int
@@ -95,6 +99,7 @@ class MatchedPairs:
     seed: int = 0
     quota: int | None = None
     max_slots: int | None = None
+    cut_at_horizon: bool = False
     rng: np.random.Generator = field(init=False)
     roles: np.ndarray = field(init=False)
     # This candidate's scored episodes, appended in pairs: (2j, 2j + 1) = (incumbent, candidate) of pair j
@@ -116,6 +121,8 @@ class MatchedPairs:
             raise ValueError(f"quota must be >= 1 or None, got {self.quota}")
         if self.max_slots is not None and self.max_slots < 1:
             raise ValueError(f"max_slots must be >= 1 or None, got {self.max_slots}")
+        if self.cut_at_horizon and (self.horizon is None or self.sequential):
+            raise ValueError("cut_at_horizon needs a horizon and two or more envs (pairs of envs, not sequential)")
         self.rng = np.random.default_rng(np.random.SeedSequence([int(self.seed), 11]))
         self.roles = np.zeros(self.n_envs, dtype=np.int64)
         if not self.sequential:
@@ -147,8 +154,10 @@ class MatchedPairs:
         """
         if not self._reset_pending:
             return False
+        if scoring_only or getattr(self, "cut_at_horizon", False):  # False in models saved before it existed
+            return True
         running = getattr(self, "_running", None)  # None in models saved before windows waited
-        return scoring_only or running is None or not bool(running.any())
+        return running is None or not bool(running.any())
 
     @property
     def started(self) -> bool:
@@ -306,8 +315,9 @@ class MatchedPairs:
             if self._episodes and all(e.done for e in self._episodes):
                 if self.quota_met and not self._freed:
                     # Restart apart only where that cuts no episode (every env just ended one, as fixed-length
-                    # episodes do); otherwise the envs run on, and twins' next starts may repeat each other
-                    self._free_reset_pending = bool(np.all(dones))
+                    # episodes do) or where windows end at the horizon; otherwise the envs run on, and twins'
+                    # next starts may repeat each other
+                    self._free_reset_pending = bool(np.all(dones)) or getattr(self, "cut_at_horizon", False)
                     self._freed = True
                 elif not self.quota_met:
                     # Every slot has its pair: a new matched reset follows (same candidate)

@@ -106,7 +106,12 @@ class CORE(RiskAwareOnPolicyAlgorithm):
     :param gate_env_kwargs: separate mode: keyword arguments of ``gym.make`` when ``gate_env`` is an id
     :param gate_horizon: score only the first ``gate_horizon`` steps of each paired episode (separate mode: cap
         the gate episodes); None: whole episodes. Paired mode: past the horizon the working actor runs the
-        episode on, and the next window waits for its end
+        episode on, and the next window waits for its end (unless ``gate_cut_at_horizon``)
+    :param gate_cut_at_horizon: paired mode with a ``gate_horizon``: a window ends when its scored episodes reach
+        the horizon, and every env restarts then (the next window's matched reset, or seeds of their own once the
+        decision has its pairs), the episodes it cuts bootstrapped with the critic. The two members of a pair then
+        share their initial state and shift condition for ``gate_horizon`` steps rather than a whole episode: the
+        rollout keeps as many distinct starts as without the gate, less one per pair and window
     :param gate_pair_slots: paired mode: the most pairs that run scored episodes at once (None: every pair of envs,
         ``n_envs // 2``). The envs past the slots always act with the working actor. While pairs run, the other
         envs' steps are the working actor's only on-policy data: with as many pairs as envs / 2 and episodes longer
@@ -205,6 +210,7 @@ class CORE(RiskAwareOnPolicyAlgorithm):
         gate_env: str | Callable[[], gym.Env] | None = None,
         gate_env_kwargs: dict[str, Any] | None = None,
         gate_horizon: int | None = None,
+        gate_cut_at_horizon: bool = False,
         gate_pair_slots: int | None = None,
         gate_pairing: str = "split",
         gate_final_decision: bool = True,
@@ -240,6 +246,11 @@ class CORE(RiskAwareOnPolicyAlgorithm):
         self.gate_profile = gate_math.get_gate_profile(gate_profile, **(gate_kwargs or {}))
         if gate_horizon is not None:
             _require_int("gate_horizon", gate_horizon, 1)
+        _require(
+            not gate_cut_at_horizon or (gate_horizon is not None and gate_mode == "paired"),
+            "gate_cut_at_horizon=True cuts the paired windows at gate_horizon: it needs gate_mode='paired' and a "
+            "gate_horizon",
+        )
         _require_int("gate_every", gate_every, 1)
         if gate_pair_slots is not None:
             _require_int("gate_pair_slots", gate_pair_slots, 1)
@@ -292,6 +303,7 @@ class CORE(RiskAwareOnPolicyAlgorithm):
         self.gate_env = gate_env
         self.gate_env_kwargs = dict(gate_env_kwargs or {})
         self.gate_horizon = gate_horizon
+        self.gate_cut_at_horizon = gate_cut_at_horizon
         self.gate_pair_slots = gate_pair_slots
         self.gate_pairing = gate_pairing
         self.gate_final_decision = gate_final_decision
@@ -467,6 +479,7 @@ class CORE(RiskAwareOnPolicyAlgorithm):
                 seed=seed,
                 quota=self.gate_profile.n_seeds,
                 max_slots=getattr(self, "gate_pair_slots", None),  # None in models saved before it existed
+                cut_at_horizon=getattr(self, "gate_cut_at_horizon", False),
             )
         return self._pairs
 
