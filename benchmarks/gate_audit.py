@@ -63,7 +63,8 @@ def audit_one(
     rng = np.random.default_rng(seed)
     if len(decisions) > max_decisions:
         decisions = [decisions[i] for i in sorted(rng.choice(len(decisions), max_decisions, replace=False))]
-    incumbent_policy, candidate_policy = copy.deepcopy(model.policy), copy.deepcopy(model.policy)
+    # Not deepcopy: gSDE's exploration matrix is a non-leaf tensor, which deepcopy refuses (the shifted pendulum)
+    incumbent_policy, candidate_policy = model._policy_copy(), model._policy_copy()
     results = []
     for index, entry in enumerate(decisions):
         incumbent, candidate, vec_normalize = entry["states"]
