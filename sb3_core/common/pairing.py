@@ -154,7 +154,7 @@ class MatchedPairs:
         """
         if not self._reset_pending:
             return False
-        if scoring_only or getattr(self, "cut_at_horizon", False):  # False in models saved before it existed
+        if scoring_only or self.cut_at_horizon:  # a model saved before the field reads the class default, False
             return True
         running = getattr(self, "_running", None)  # None in models saved before windows waited
         return running is None or not bool(running.any())
@@ -317,7 +317,7 @@ class MatchedPairs:
                     # Restart apart only where that cuts no episode (every env just ended one, as fixed-length
                     # episodes do) or where windows end at the horizon; otherwise the envs run on, and twins'
                     # next starts may repeat each other
-                    self._free_reset_pending = bool(np.all(dones)) or getattr(self, "cut_at_horizon", False)
+                    self._free_reset_pending = bool(np.all(dones)) or self.cut_at_horizon
                     self._freed = True
                 elif not self.quota_met:
                     # Every slot has its pair: a new matched reset follows (same candidate)
