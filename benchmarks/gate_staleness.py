@@ -12,6 +12,12 @@ share of those steps in episodes that a matched reset cut short (the env did not
 
     python benchmarks/gate_staleness.py --lane CartPoleNoVel --variant nominal --seeds 4
     python benchmarks/gate_staleness.py --lane CartPoleNoVel --seeds 4 --overrides '{"gate_horizon": 100}'
+
+``--task`` counts a run of any env id with an entry in ``hyperparams/core.yml`` instead (a MetaWorld task, at its
+entry's settings and ``--timesteps`` env steps), built as the evidence sweep builds its runs:
+
+    python benchmarks/gate_staleness.py --task sb3_core/MetaWorld-faucet-open-v3-Shift-v0 --timesteps 20000 \
+        --overrides '{"gate_pairing": "replay"}'
 """
 
 from __future__ import annotations
@@ -26,7 +32,11 @@ from learner_parity import LANES, VARIANTS, build_run
 ACTORS = ("working actor", "candidate = working actor", "frozen candidate", "theta_k")
 
 
-def count_actors(lane: str, variant: str, seed: int, overrides: dict[str, Any]) -> dict[str, Any]:
+def count_actors(
+    lane: str, variant: str, seed: int, overrides: dict[str, Any], task: str | None = None, timesteps: int = 0
+) -> dict[str, Any]:
+    """Train one run with its rollout steps counted by who acted; a fast lane's (``lane``, ``variant``) or, with
+    ``task``, the zoo entry's of that env id for ``timesteps`` steps."""
     import torch as th
 
     from sb3_core import CORE
@@ -76,16 +86,47 @@ def count_actors(lane: str, variant: str, seed: int, overrides: dict[str, Any]) 
             counts[side] += int((roles == CANDIDATE).sum())
             return out
 
-    run = build_run(lane, variant, "core", seed, overrides=overrides, algo=Counted)
-    run.model.learn(int(run.zoo["n_timesteps"]))
+    if task is None:
+        run = build_run(lane, variant, "core", seed, overrides=overrides, algo=Counted)
+        model, budget = run.model, int(run.zoo["n_timesteps"])
+    else:
+        model, budget = _task_model(task, seed, overrides, Counted), timesteps
+    model.learn(budget)
     cut, natural = np.array(ended["cut"]), np.array(ended["natural"])
     return {
         "counts": counts,
-        "gate_counts": dict(run.model.gate_counts),
+        "gate_counts": dict(model.gate_counts),
         "cut_share": float(cut.sum() / max(1, cut.sum() + natural.sum())),
         "cut_mean_length": float(cut.mean()) if len(cut) else 0.0,
         "episodes": {"natural": len(natural), "cut": len(cut)},
     }
+
+
+def _task_model(task: str, seed: int, overrides: dict[str, Any], algo: type) -> Any:
+    """``algo`` on ``task`` at its entry in hyperparams/core.yml, built as the evidence sweep builds a run."""
+    from stable_baselines3.common.env_util import make_vec_env
+    from stable_baselines3.common.vec_env import VecNormalize
+
+    import sb3_core.envs  # noqa: F401  (registers the tasks)
+    from sb3_core.evidence.sweep import RunSpec, resolve_run
+
+    spec = RunSpec(
+        task=task,
+        method="core",
+        seed=seed,
+        budget=0,
+        presets=(),
+        primary_preset="",
+        eval_seeds=(),
+        suite="",
+        overrides=overrides,
+    )
+    resolved = resolve_run(spec)
+    settings = resolved.env
+    env = make_vec_env(task, n_envs=settings.n_envs, seed=seed, env_kwargs=dict(settings.env_kwargs))
+    if settings.normalize:
+        env = VecNormalize(env, **settings.normalize_kwargs)
+    return algo(env=env, seed=seed, verbose=0, **resolved.kwargs)
 
 
 def main() -> None:
@@ -94,12 +135,15 @@ def main() -> None:
     parser.add_argument("--variant", default="nominal", choices=list(VARIANTS))
     parser.add_argument("--seeds", nargs="+", type=int, default=[1])
     parser.add_argument("--overrides", default="{}", help="CORE keyword arguments on top of the lane's, as JSON")
+    parser.add_argument("--task", help="an env id with an entry in hyperparams/core.yml, instead of a fast lane")
+    parser.add_argument("--timesteps", type=int, default=20_000, help="env steps of a --task run")
     args = parser.parse_args()
     overrides = json.loads(args.overrides)
-    print(f"{args.lane} {args.variant}, the lane's gate with {overrides or 'no overrides'}: share of training steps")
+    where = f"{args.task}, {args.timesteps} steps" if args.task else f"{args.lane} {args.variant}"
+    print(f"{where}, the entry's gate with {overrides or 'no overrides'}: share of training steps")
     print(f"{'seed':>5} " + " ".join(f"{a:>26}" for a in ACTORS) + "   decisions")
     for seed in args.seeds:
-        result = count_actors(args.lane, args.variant, seed, overrides)
+        result = count_actors(args.lane, args.variant, seed, overrides, args.task, args.timesteps)
         total = sum(result["counts"].values())
         shares = " ".join(f"{result['counts'][a] / total:>26.1%}" for a in ACTORS)
         print(f"{seed:>5} {shares}   {result['gate_counts']} of {total} steps")
