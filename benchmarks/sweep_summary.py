@@ -1,7 +1,16 @@
-"""Per-seed table of a sweep's results folder: mean return and success rate of each method and seed, and the gate's
-share of the env steps.
+"""Per-seed table of a sweep's results folder: mean return and success rate of each method and seed, the worst
+seed, CVaR_40 of the per-seed returns (Eq. 1's lower-tail mean, ``sb3_core.common.risk.cvar``) and the gate's share
+of the env steps.
 
     python benchmarks/sweep_summary.py benchmarks/results/metaworld_gate_reach
+
+Several folders join into one table; ``FOLDER:OLD=NEW`` renames a method of that folder, so that a sweep of one
+variant sits beside the sweep it is compared with. ``--complete`` keeps, per task, only the seeds every method of
+the table has finished (a comparison on the same seeds), and the table is written to ``--out``:
+
+    python benchmarks/sweep_summary.py benchmarks/results/metaworld_gate \\
+        benchmarks/results/metaworld_gate_replay:core=core_replayed_pairs --complete \\
+        --out benchmarks/results/metaworld_gate_replay/comparison.md
 """
 
 from __future__ import annotations
@@ -10,36 +19,75 @@ import argparse
 import glob
 import json
 import os
+from typing import Any
 
 import numpy as np
 
+from sb3_core.common.risk import cvar
 
-def summary(folder: str) -> str:
-    runs = [json.load(open(path)) for path in sorted(glob.glob(os.path.join(folder, "runs", "*.json")))]
-    runs = [r for r in runs if r.get("status") == "ok"]
+CVAR_ALPHA = 0.4
+
+
+def load_runs(source: str) -> list[dict[str, Any]]:
+    """The finished runs of a results folder, ``FOLDER`` or ``FOLDER:OLD=NEW`` (method OLD renamed NEW)."""
+    folder, _, rename = source.partition(":")
+    old, _, new = rename.partition("=")
+    if rename and not (old and new):
+        raise SystemExit(f"{source!r}: a rename is FOLDER:OLD=NEW")
+    runs = []
+    for path in sorted(glob.glob(os.path.join(folder, "runs", "*.json"))):
+        with open(path, encoding="utf-8") as fh:
+            run = json.load(fh)
+        if run.get("status") != "ok":
+            continue
+        if rename and run["method"] == old:
+            run["method"] = new
+        runs.append(run)
+    return runs
+
+
+def summary(runs: list[dict[str, Any]], complete: bool = False) -> str:
+    """The table of ``runs``; with ``complete``, per task only the seeds that every method of the table has."""
+    methods = sorted({r["method"] for r in runs})
     lines = [
-        "| task | method | return per seed | success per seed | mean return | worst seed | gate's share of steps |",
-        "|---|---|---|---|---|---|---|",
+        "| task | method | seeds | return per seed | success per seed | mean return | worst seed | CVaR_40 | "
+        "gate's share of steps |",
+        "|---|---|---|---|---|---|---|---|---|",
     ]
-    for task, method in sorted({(r["task_name"], r["method"]) for r in runs}):
-        group = sorted((r for r in runs if r["task_name"] == task and r["method"] == method), key=lambda r: r["seed"])
-        returns = np.array([r["mean_return"] for r in group])
-        success = ", ".join(f"{r['success_rate']:.1f}" for r in group)
-        share = np.mean([r["env_steps"]["gate"] / max(1, r["env_steps"]["total"]) for r in group])
-        lines.append(
-            f"| {task} | {method} | {', '.join(f'{x:.0f}' for x in returns)} | {success} | {returns.mean():.0f} | "
-            f"{returns.min():.0f} | {share:.0%} |"
-        )
+    for task in sorted({r["task_name"] for r in runs}):
+        of_task = [r for r in runs if r["task_name"] == task]
+        seeds = sorted({r["seed"] for r in of_task})
+        if complete:
+            finished = {(r["method"], r["seed"]) for r in of_task}
+            seeds = [s for s in seeds if all((m, s) in finished for m in methods)]
+        for method in methods:
+            group = [r for r in of_task if r["method"] == method and r["seed"] in seeds]
+            group.sort(key=lambda r: r["seed"])
+            if not group:
+                continue
+            returns = np.array([r["mean_return"] for r in group])
+            success = ", ".join(f"{r['success_rate']:.1f}" for r in group)
+            share = np.mean([r["env_steps"]["gate"] / max(1, r["env_steps"]["total"]) for r in group])
+            lines.append(
+                f"| {task} | {method} | {', '.join(str(r['seed']) for r in group)} | "
+                f"{', '.join(f'{x:.0f}' for x in returns)} | {success} | {returns.mean():.0f} | {returns.min():.0f} | "
+                f"{cvar(returns, CVAR_ALPHA):.0f} | {share:.0%} |"
+            )
     return "\n".join(lines) + "\n"
 
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
-    parser.add_argument("folder")
+    parser.add_argument("folders", nargs="+", metavar="FOLDER", help="results folders, FOLDER:OLD=NEW renames")
+    parser.add_argument("--complete", action="store_true", help="per task, only seeds every method has")
+    parser.add_argument("--out", help="where to write the table (default: the one folder's summary.md)")
     args = parser.parse_args()
-    table = summary(args.folder)
+    if args.out is None and len(args.folders) > 1:
+        parser.error("several folders need --out")
+    table = summary([run for source in args.folders for run in load_runs(source)], complete=args.complete)
     print(table)
-    with open(os.path.join(args.folder, "summary.md"), "w") as fh:
+    out = args.out or os.path.join(args.folders[0].partition(":")[0], "summary.md")
+    with open(out, "w", encoding="utf-8") as fh:
         fh.write(table)
 
 
