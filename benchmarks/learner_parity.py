@@ -89,6 +89,7 @@ GATE_LANE_KEYS = (
     "gate_horizon",
     "gate_cut_at_horizon",
     "gate_pairing",
+    "gate_replay_limit",
     "gate_pair_slots",
     "gate_final_decision",
 )

@@ -310,6 +310,44 @@ def test_replayed_pairs_rotate_through_the_record_and_go_live_when_it_runs_out()
         pairs.settle("promote")
 
 
+def test_a_replay_limit_spends_the_record_and_refreshes_it_with_live_pairs() -> None:
+    pairs = ReplayedPairs(n_envs=4, n_steps=2, seed=0, quota=2, max_replays=2)
+    live = pairs.matched_reset()
+    pairs.begin_rollout()
+    _finish_window(pairs, [1.0, 2.0, 3.0, 5.0])
+    pairs.take()
+    pairs.settle("candidate")  # the record: the candidate's episodes of seeds live[1], live[3]
+    record = [live[1], live[3]]
+    # Two candidates in a row replay the record and are rolled back
+    for _ in range(2):
+        pairs.restart()
+        seeds = pairs.matched_reset()
+        assert [seeds[0], seeds[2]] == record
+        assert pairs.acting_roles().tolist() == [CANDIDATE] * 4
+        pairs.begin_rollout()
+        _finish_window(pairs, [0.0] * 4)
+        np.testing.assert_allclose(pairs.take().incumbent_returns, [2.0, 5.0])
+        pairs.settle("kept")
+    # Spent: the third candidate meets theta_k live, on new seeds
+    assert pairs._record == []
+    pairs.restart()
+    third = pairs.matched_reset()
+    assert pairs.acting_roles().tolist() == [INCUMBENT, CANDIDATE, INCUMBENT, CANDIDATE]
+    assert third[0] == third[1] and not {third[0], third[2]} & set(record)
+    pairs.begin_rollout()
+    _finish_window(pairs, [7.0, 1.0, 8.0, 1.0])
+    pairs.take()
+    pairs.settle("kept")  # rolled back: theta_k's live episodes are its new record
+    pairs.restart()
+    fourth = pairs.matched_reset()
+    assert [fourth[0], fourth[2]] == [third[0], third[2]]
+    pairs.begin_rollout()
+    _finish_window(pairs, [0.0] * 4)
+    np.testing.assert_allclose(pairs.take().incumbent_returns, [7.0, 8.0])
+    with pytest.raises(ValueError, match="max_replays"):
+        ReplayedPairs(n_envs=4, n_steps=2, max_replays=0)
+
+
 def test_a_window_for_the_gate_alone_replays_on_both_envs() -> None:
     pairs = ReplayedPairs(n_envs=4, n_steps=2, seed=0, quota=4)
     live = pairs.matched_reset()
@@ -462,6 +500,16 @@ def test_replay_needs_common_noise() -> None:
         CORE("MlpLstmPolicy", make_vec_env(LANE, n_envs=2), gate_pairing="replay", gate_common_noise=False)
     with pytest.raises(ValueError, match="gate_pairing"):
         CORE("MlpLstmPolicy", make_vec_env(LANE, n_envs=2), gate_pairing="live")
+
+
+def test_a_replay_limit_needs_replayed_pairs_and_reaches_them() -> None:
+    with pytest.raises(ValueError, match="gate_replay_limit limits the replays"):
+        CORE("MlpLstmPolicy", make_vec_env(LANE, n_envs=2), gate_replay_limit=1)
+    with pytest.raises(ValueError, match="gate_replay_limit must be an integer >= 1"):
+        CORE("MlpLstmPolicy", make_vec_env(LANE, n_envs=2), gate_pairing="replay", gate_replay_limit=0)
+    model = CORE("MlpLstmPolicy", make_vec_env(LANE, n_envs=4), gate_pairing="replay", gate_replay_limit=3)
+    pairs = model._matched_pairs(4)
+    assert isinstance(pairs, ReplayedPairs) and pairs.max_replays == 3
 
 
 def test_without_common_noise_pairs_share_only_their_reset() -> None:

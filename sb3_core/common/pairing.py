@@ -73,6 +73,8 @@ class _Episode:
     # or the candidate's own seed, in no pair ("fresh")
     partner: _Episode | None = None
     kind: str = "live"
+    # ReplayedPairs: the candidates that have replayed this episode of the record, monitored or rolled back since
+    replays: int = 0
 
 
 @dataclass
@@ -406,16 +408,31 @@ class ReplayedPairs(MatchedPairs):
     rollout is on-policy. The two sides of a pair run in different rollouts, under VecNormalize statistics that
     may have moved in between (the raw returns are compared).
 
+    With ``max_replays``, an entry is dropped from the record once that many candidates have replayed it and been
+    monitored or rolled back: in a rollback streak every candidate would otherwise replay the same few episodes,
+    the same starts with the same noise, so the decisions of the streak share one draw of theta_k's luck and the
+    learner's batches repeat those episodes decision after decision.
+
     A unit is a live pair (theta_k acts, as in :class:`MatchedPairs`) where the record holds no entry this
-    candidate has not replayed: the first candidate, or after a blend (``settle("new")``). Its episodes seed the
+    candidate has not replayed: the first candidate, after a blend (``settle("new")``), or once ``max_replays``
+    has used the record up. Its episodes seed the
     record (the new incumbent's after a promotion, theta_k's otherwise), so the next decision replays episodes
     that a decision selected on; the fresh episodes replace them after the next promotion. Each entry is replayed
     at most once per candidate (two replays of one seed by one policy with one noise stream would be the same
     episode twice). A window that serves the gate alone (``scoring_only``) replays on both envs of a unit.
+
+    :param max_replays: how many monitored or rolled-back candidates may replay one entry of the record (None: every
+        candidate until the next promotion); the other parameters are :class:`MatchedPairs`'
     """
 
+    max_replays: int | None = None
     _record: list[_Episode] = field(init=False, default_factory=list)
     _replays: int = field(init=False, default=0)  # record entries the current candidate has taken
+
+    def __post_init__(self) -> None:
+        if self.max_replays is not None and self.max_replays < 1:
+            raise ValueError(f"max_replays must be >= 1 or None, got {self.max_replays}")
+        super().__post_init__()
 
     def _next_recorded(self) -> _Episode | None:
         if self._replays >= len(self._record):
@@ -465,6 +482,11 @@ class ReplayedPairs(MatchedPairs):
             mine = [e for e in self._episodes if e.role == CANDIDATE and e.done]
             self._record = [e for e in mine if e.kind == "fresh"] or [e for e in mine if e.kind == "live"]
         elif incumbent == "kept":
+            if self.max_replays is not None:
+                # The entries this candidate took have served one more decision; the spent ones leave
+                for entry in self._record[: self._replays]:
+                    entry.replays += 1
+                self._record = [e for e in self._record if e.replays < self.max_replays]
             # theta_k's own live episodes (units where the record had run out) join its record
             self._record += [e for e in self._episodes if e.role == INCUMBENT and e.done]
         elif incumbent == "new":

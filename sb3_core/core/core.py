@@ -122,6 +122,10 @@ class CORE(RiskAwareOnPolicyAlgorithm):
         candidate replays the seeds (and action noise) of the incumbent's own scored episodes of earlier rollouts,
         so no env acts with theta_k and no episode start repeats within a rollout (see
         :class:`~sb3_core.common.pairing.ReplayedPairs`). Replays need ``gate_common_noise=True``
+    :param gate_replay_limit: ``gate_pairing="replay"``: how many candidates that were not promoted may replay one
+        of the incumbent's recorded episodes; a spent entry leaves the record, and its pair slot runs a live pair
+        (theta_k acts) whose incumbent episode takes its place. None: every candidate until the next promotion,
+        so that in a rollback streak all candidates replay the same few episodes (same starts, same noise)
     :param gate_final_decision: paired mode: after the last update of ``learn()``, judge it on extra pairs run in
         the training envs for the gate alone (counted in ``gate_env_steps`` and in ``num_timesteps``; frozen
         VecNormalize statistics; nothing of them trains). Without it the committed policy ends at least one update
@@ -213,6 +217,7 @@ class CORE(RiskAwareOnPolicyAlgorithm):
         gate_cut_at_horizon: bool = False,
         gate_pair_slots: int | None = None,
         gate_pairing: str = "split",
+        gate_replay_limit: int | None = None,
         gate_final_decision: bool = True,
         gate_final_budget: float = 0.1,
         gate_common_noise: bool = True,
@@ -260,6 +265,13 @@ class CORE(RiskAwareOnPolicyAlgorithm):
         )
         _require(gate_mode in GATE_MODES, f"gate_mode must be one of {GATE_MODES}, got {gate_mode!r}")
         _require(gate_pairing in GATE_PAIRINGS, f"gate_pairing must be one of {GATE_PAIRINGS}, got {gate_pairing!r}")
+        if gate_replay_limit is not None:
+            _require_int("gate_replay_limit", gate_replay_limit, 1)
+            _require(
+                gate_pairing == "replay",
+                f"gate_replay_limit limits the replays of the incumbent's record: it needs gate_pairing='replay', got "
+                f"{gate_pairing!r}",
+            )
         _require(
             gate_pairing != "replay" or gate_common_noise,
             "gate_pairing='replay' replays the incumbent's action noise with its seeds: it needs "
@@ -306,6 +318,7 @@ class CORE(RiskAwareOnPolicyAlgorithm):
         self.gate_cut_at_horizon = gate_cut_at_horizon
         self.gate_pair_slots = gate_pair_slots
         self.gate_pairing = gate_pairing
+        self.gate_replay_limit = gate_replay_limit
         self.gate_final_decision = gate_final_decision
         self.gate_final_budget = gate_final_budget
         self.gate_common_noise = gate_common_noise
@@ -472,6 +485,9 @@ class CORE(RiskAwareOnPolicyAlgorithm):
         pairs_class = ReplayedPairs if getattr(self, "gate_pairing", "split") == "replay" else MatchedPairs
         if self._pairs is None or self._pairs.n_envs != n_envs or type(self._pairs) is not pairs_class:
             seed = 0 if self.seed is None else int(self.seed)
+            options: dict[str, Any] = {}
+            if pairs_class is ReplayedPairs:
+                options["max_replays"] = getattr(self, "gate_replay_limit", None)  # None in models saved before it
             self._pairs = pairs_class(
                 n_envs,
                 self.n_steps,
@@ -480,6 +496,7 @@ class CORE(RiskAwareOnPolicyAlgorithm):
                 quota=self.gate_profile.n_seeds,
                 max_slots=getattr(self, "gate_pair_slots", None),  # None in models saved before it existed
                 cut_at_horizon=getattr(self, "gate_cut_at_horizon", False),
+                **options,
             )
         return self._pairs
 
