@@ -104,11 +104,8 @@ def count_actors(
 
 def _task_model(task: str, seed: int, overrides: dict[str, Any], algo: type) -> Any:
     """``algo`` on ``task`` at its entry in hyperparams/core.yml, built as the evidence sweep builds a run."""
-    from stable_baselines3.common.env_util import make_vec_env
-    from stable_baselines3.common.vec_env import VecNormalize
-
     import sb3_core.envs  # noqa: F401  (registers the tasks)
-    from sb3_core.evidence.sweep import RunSpec, resolve_run
+    from sb3_core.evidence.sweep import RunSpec, make_run_env, resolve_run
 
     spec = RunSpec(
         task=task,
@@ -122,11 +119,7 @@ def _task_model(task: str, seed: int, overrides: dict[str, Any], algo: type) -> 
         overrides=overrides,
     )
     resolved = resolve_run(spec)
-    settings = resolved.env
-    env = make_vec_env(task, n_envs=settings.n_envs, seed=seed, env_kwargs=dict(settings.env_kwargs))
-    if settings.normalize:
-        env = VecNormalize(env, **settings.normalize_kwargs)
-    return algo(env=env, seed=seed, verbose=0, **resolved.kwargs)
+    return algo(env=make_run_env(spec, resolved), seed=seed, verbose=0, **resolved.kwargs)
 
 
 def main() -> None:

@@ -45,6 +45,8 @@ from sb3_core.envs.registration import fast_lane_id, metaworld_id
 from sb3_core.envs.seeding import METAWORLD_TASKS
 
 if TYPE_CHECKING:
+    from stable_baselines3.common.vec_env import VecEnv
+
     from zoo_plugin import ResolvedEntry
 
 SCHEMA_VERSION = 1
@@ -419,6 +421,29 @@ def resolve_run(run: RunSpec) -> ResolvedEntry:
     return resolved
 
 
+def make_run_env(run: RunSpec, resolved: ResolvedEntry) -> VecEnv:
+    """The run's training VecEnv as its entry sets it up: ``n_envs`` copies of the task seeded from the run's seed,
+    the entry's env and Monitor keyword arguments (MetaWorld's ``success`` logged per episode), and VecNormalize
+    when the entry normalises."""
+    from stable_baselines3.common.env_util import make_vec_env
+    from stable_baselines3.common.vec_env import VecNormalize
+
+    settings = resolved.env
+    monitor_kwargs = dict(settings.monitor_kwargs)
+    if "MetaWorld" in run.task:
+        monitor_kwargs.setdefault("info_keywords", ("success",))
+    env = make_vec_env(
+        run.task,
+        n_envs=settings.n_envs,
+        seed=run.seed,
+        env_kwargs=dict(settings.env_kwargs),
+        monitor_kwargs=monitor_kwargs or None,
+    )
+    if settings.normalize:
+        env = VecNormalize(env, **settings.normalize_kwargs)
+    return env
+
+
 def load_entry(run: RunSpec) -> dict[str, Any]:
     """The run's hyperparameter entry as resolved (file, ablation switches, overrides), checked by
     :func:`resolve_run`."""
@@ -601,7 +626,6 @@ def _issue_again(caught: Sequence[warnings.WarningMessage]) -> list[dict[str, An
 def _train_and_evaluate(run: RunSpec, record: dict[str, Any], gate_log_path: str, checkpoint_dir: str | None) -> None:
     import torch as th
     from stable_baselines3.common.callbacks import BaseCallback, CallbackList
-    from stable_baselines3.common.env_util import make_vec_env
     from stable_baselines3.common.vec_env import VecNormalize
 
     import sb3_core.envs  # noqa: F401
@@ -618,18 +642,7 @@ def _train_and_evaluate(run: RunSpec, record: dict[str, Any], gate_log_path: str
     record["config"] = _json_safe(resolved.hyperparams)
     record["versions"] = _versions(run.task)
 
-    monitor_kwargs = dict(settings.monitor_kwargs)
-    if "MetaWorld" in run.task:
-        monitor_kwargs.setdefault("info_keywords", ("success",))
-    env = make_vec_env(
-        run.task,
-        n_envs=settings.n_envs,
-        seed=run.seed,
-        env_kwargs=dict(settings.env_kwargs),
-        monitor_kwargs=monitor_kwargs or None,
-    )
-    if settings.normalize:
-        env = VecNormalize(env, **settings.normalize_kwargs)
+    env = make_run_env(run, resolved)
     resumable = checkpoint_dir is not None and issubclass(algo_class, RiskAwareOnPolicyAlgorithm)
     curve: dict[str, list[Any]] = {"timesteps": [], "mean_return": [], "success_rate": []}
     curve_path = os.path.join(checkpoint_dir, "curve.json") if resumable and checkpoint_dir else None
