@@ -16,7 +16,7 @@ from concurrent.futures import ProcessPoolExecutor, as_completed
 from typing import Any
 
 from diagnostic_models import SeededEpisodesCORE, TwinEpisodesCORE
-from learner_parity import LANES, VARIANTS, cached_run, run_one, summary
+from learner_parity import LANES, METHODS, VARIANTS, cached_run, run_one, summary
 from rl_zoo3.utils import linear_schedule
 
 #: Gate thresholds that promote every candidate (the anchor far below any score): the gate decides nothing
@@ -220,6 +220,12 @@ def main() -> None:
     parser.add_argument("--budget", type=int, default=None, help="env steps per run (default: the zoo's)")
     parser.add_argument("--out", default="benchmarks/results/learner_parity")
     parser.add_argument("--write", default=None, help="also write the summary table to this markdown file")
+    parser.add_argument(
+        "--baseline",
+        default=None,
+        choices=list(METHODS),
+        help="a learner_parity.py method whose stored runs join the table, with each factor's CVaR_40 gap to it",
+    )
     args = parser.parse_args()
     os.makedirs(os.path.join(args.out, "runs"), exist_ok=True)
     eval_seeds = list(range(10_000, 10_000 + args.eval_seeds))
@@ -227,6 +233,11 @@ def main() -> None:
     for lane in args.lanes:
         for variant in args.variants:
             for seed in args.seeds:
+                if args.baseline:  # trained by learner_parity.py; a missing run is left out, not trained here
+                    path = os.path.join(args.out, "runs", f"{lane}-{variant}-{args.baseline}-seed{seed}.json")
+                    record = cached_run(path, lane, variant, args.baseline)
+                    if record is not None:
+                        records.append(record)
                 for name in ["recurrent_ppo", *(f"factor_{f}" for f in args.factors)]:
                     path = os.path.join(args.out, "runs", f"{lane}-{variant}-{name}-seed{seed}.json")
                     entry = ("recurrent_ppo", {}) if name == "recurrent_ppo" else FACTORS[name[len("factor_") :]]
@@ -244,8 +255,8 @@ def main() -> None:
             record = future.result()
             records.append(record)
             print(f"{record['lane']} {record['method']} seed {record['seed']}: {record['mean_return']:.1f}", flush=True)
-    names = ["recurrent_ppo", *(f"factor_{f}" for f in args.factors)]
-    table = summary(records, names)
+    names = ["recurrent_ppo", *([args.baseline] if args.baseline else []), *(f"factor_{f}" for f in args.factors)]
+    table = summary(records, names, args.baseline)
     print(table)
     if args.write:
         with open(args.write, "w") as fh:

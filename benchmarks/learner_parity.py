@@ -327,13 +327,16 @@ def _versions() -> dict[str, str]:
     }
 
 
-def summary(records: list[dict[str, Any]], methods: list[str]) -> str:
+def summary(records: list[dict[str, Any]], methods: list[str], baseline: str | None = None) -> str:
+    """One row per lane, variant and method. With ``baseline`` (a method), a last column gives each other method's
+    CVaR_40 minus the baseline's on the seeds both ran, with its paired bootstrap 95% interval: with 20 seeds the
+    tail is 8 scores, and the interval says whether a gap in CVaR_40 is one a rerun would keep."""
     from sb3_core.common.risk import cvar
+    from sb3_core.evidence.stats import delta_cvar_interval
 
-    lines = [
-        "| lane | variant | method | seeds | mean | worst seed | CVaR_40 | steps/s | vs RecurrentPPO (mean) | gate |",
-        "|---|---|---|---|---|---|---|---|---|---|",
-    ]
+    columns = ["lane", "variant", "method", "seeds", "mean", "worst seed", "CVaR_40", "steps/s"]
+    columns += ["vs RecurrentPPO (mean)", "gate"] + ([f"CVaR_40 - {baseline}'s [95% CI]"] if baseline else [])
+    lines = ["| " + " | ".join(columns) + " |", "|---" * len(columns) + "|"]
     groups: dict[tuple[str, str], dict[str, list[dict[str, Any]]]] = {}
     for r in records:
         groups.setdefault((r["lane"], r["variant"]), {}).setdefault(r["method"], []).append(r)
@@ -356,10 +359,20 @@ def summary(records: list[dict[str, Any]], methods: list[str]) -> str:
                 if gates
                 else ""
             )
-            lines.append(
+            row = (
                 f"| {lane} | {variant} | {method} | {len(runs)} | {means.mean():.1f} | {means.min():.1f} | "
                 f"{cvar(means, 0.4):.1f} | {speed:.0f} | {rel:+.1%} | {gate} |"
             )
+            if baseline:
+                base = {r["seed"]: r["mean_return"] for r in by_method.get(baseline, [])}
+                shared = [r for r in runs if r["seed"] in base]
+                cell = ""
+                if method != baseline and shared:
+                    ours, theirs = [r["mean_return"] for r in shared], [base[r["seed"]] for r in shared]
+                    low, high = delta_cvar_interval(ours, theirs)
+                    cell = f"{cvar(ours, 0.4) - cvar(theirs, 0.4):+.1f} [{low:+.1f}, {high:+.1f}] ({len(shared)} seeds)"
+                row += f" {cell} |"
+            lines.append(row)
     return "\n".join(lines)
 
 
@@ -374,6 +387,8 @@ def main() -> None:
     parser.add_argument("--out", default="benchmarks/results/learner_parity")
     parser.add_argument("--budget", type=int, default=None, help="env steps per run (default: the zoo's)")
     parser.add_argument("--rerun", nargs="*", default=[], choices=list(METHODS), help="methods to train again")
+    parser.add_argument("--baseline", default=None, choices=list(METHODS), help="add each method's CVaR_40 gap to it")
+    parser.add_argument("--write", default=None, help="the summary's file (default: --out/summary-LANES-VARIANTS.md)")
     args = parser.parse_args()
     os.makedirs(os.path.join(args.out, "runs"), exist_ok=True)
     eval_seeds = list(range(10_000, 10_000 + args.eval_seeds))
@@ -400,7 +415,7 @@ def main() -> None:
                 flush=True,
             )
     wanted = [r for r in records if r["lane"] in args.lanes and r["variant"] in args.variants]
-    table = summary(wanted, args.methods)
+    table = summary(wanted, args.methods, args.baseline)
     not_applied = sorted({k for r in wanted if r["method"].startswith("core") for k in r["not_applied"]})
     text = (
         f"RL-Zoo ppo_lstm settings of the installed rl_zoo3, the zoo's budget, seeds {args.seeds}, "
@@ -409,7 +424,7 @@ def main() -> None:
     )
     print(text)
     name = f"summary-{'-'.join(args.lanes)}-{'-'.join(args.variants)}.md"
-    with open(os.path.join(args.out, name), "w") as fh:
+    with open(args.write or os.path.join(args.out, name), "w") as fh:
         fh.write(text)
 
 

@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 from scipy import stats as scipy_stats
 
-from sb3_core.evidence.stats import holm_adjust, paired_cohens_d, paired_permutation_test
+from sb3_core.evidence.stats import delta_cvar_interval, holm_adjust, paired_cohens_d, paired_permutation_test
 
 
 def test_permutation_test_by_hand() -> None:
@@ -46,10 +46,31 @@ def test_cohens_d_and_holm_by_hand() -> None:
     np.testing.assert_allclose(holm_adjust([0.5, 0.9]), [1.0, 1.0])
 
 
+def test_delta_cvar_interval_by_hand() -> None:
+    # c = (0, 0, 3), b = 0: CVaR_40 of 3 scores is the mean of the k = 2 lowest. A resample holding the 3 m times
+    # gives Delta 0 (m = 0, 1; probability 20/27 = 0.741), 1.5 (m = 2; 6/27) or 3 (m = 3; 1/27): the 5% quantile
+    # is 0 and the 95% quantile 1.5 (0.741 < 0.95 < 0.963)
+    assert delta_cvar_interval([0, 0, 3], [0, 0, 0], confidence=0.9) == (0.0, 1.5)
+    # a constant shift moves every resample's CVaR by it
+    assert delta_cvar_interval([6, 7, 9, 13], [1, 2, 4, 8]) == pytest.approx((5.0, 5.0))
+    # one seed: the resamples are that seed
+    assert delta_cvar_interval([2.0], [3.5]) == (-1.5, -1.5)
+    ours, theirs = [0, 4, 1, 7], [2, 2, 5, 1]
+    assert delta_cvar_interval(ours, theirs, seed=3) == delta_cvar_interval(ours, theirs, seed=3)
+
+
 @pytest.mark.parametrize("a, b", [([1, 2], [1]), ([], []), ([np.nan], [0.0])])
 def test_bad_pairs_raise(a, b) -> None:
     with pytest.raises(ValueError):
         paired_permutation_test(a, b)
+    with pytest.raises(ValueError):
+        delta_cvar_interval(a, b)
+
+
+@pytest.mark.parametrize("kwargs", [{"confidence": 1.0}, {"confidence": 0.0}, {"n_resamples": 0}])
+def test_delta_cvar_interval_bad_arguments(kwargs) -> None:
+    with pytest.raises(ValueError):
+        delta_cvar_interval([1, 2], [0, 1], **kwargs)
 
 
 # ------------------------------------------------------------------------------------------------------------

@@ -1,8 +1,9 @@
 """Statistics of the evidence package: pure functions of arrays and run records (no I/O).
 
-Paired tests on matched seeds (sign-flip permutation, Cohen's d_z, Holm), per-method summaries over seeds
-(mean, worst, CVaR_40, t-interval CI95), Table IV's Delta J_lambda, rliable's aggregates (IQM / mean with
-stratified-bootstrap intervals, performance profiles), the budget-parity audit and the ablation interaction.
+Paired tests on matched seeds (sign-flip permutation, Cohen's d_z, Holm, a bootstrap interval of Delta CVaR),
+per-method summaries over seeds (mean, worst, CVaR_40, t-interval CI95), Table IV's Delta J_lambda, rliable's
+aggregates (IQM / mean with stratified-bootstrap intervals, performance profiles), the budget-parity audit and the
+ablation interaction.
 """
 
 from __future__ import annotations
@@ -18,7 +19,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike
 
-from sb3_core.common.risk import cvar
+from sb3_core.common.risk import cvar, tail_size
 
 #: Up to this many pairs the sign-flip test enumerates all 2^n sign patterns.
 EXACT_MAX_PAIRS = 20
@@ -247,6 +248,39 @@ def compare_paired(
         cohens_d=paired_cohens_d(c, b),
         lam=float(lam),
     )
+
+
+def delta_cvar_interval(
+    candidate: ArrayLike,
+    baseline: ArrayLike,
+    alpha: float = CVAR_ALPHA,
+    confidence: float = 0.95,
+    n_resamples: int = 20_000,
+    seed: int = 0,
+) -> tuple[float, float]:
+    """Percentile bootstrap interval of ``Delta CVaR_alpha = CVaR_alpha(c) - CVaR_alpha(b)`` over paired seeds.
+
+    Each resample draws n seed indices ``i*_1..i*_n`` with replacement, keeping a seed's two runs together, and
+    computes ``CVaR_alpha(c[i*]) - CVaR_alpha(b[i*])``; the interval is the ``(1 - confidence) / 2`` and
+    ``(1 + confidence) / 2`` quantiles of those ``n_resamples`` values. With few seeds the lower tail holds one or
+    two scores, so the interval says how far a "not below" or "above" in CVaR_40 can be trusted.
+
+    Raises:
+        ValueError: unpaired, empty or non-finite samples; ``confidence`` outside ``(0, 1)``; ``n_resamples < 1``.
+    """
+    _pairs(candidate, baseline)
+    c = _scores(candidate, "candidate")
+    b = _scores(baseline, "baseline")
+    if not 0.0 < confidence < 1.0:
+        raise ValueError(f"confidence must be in (0, 1), got {confidence!r}")
+    if n_resamples < 1:
+        raise ValueError(f"n_resamples must be >= 1, got {n_resamples}")
+    rng = np.random.default_rng(seed)
+    k = tail_size(c.size, alpha)  # risk.cvar's tail, applied to every resample at once
+    draws = rng.integers(0, c.size, size=(n_resamples, c.size))
+    deltas = np.sort(c[draws], axis=1)[:, :k].mean(axis=1) - np.sort(b[draws], axis=1)[:, :k].mean(axis=1)
+    low, high = np.quantile(deltas, [(1.0 - confidence) / 2.0, (1.0 + confidence) / 2.0])
+    return float(low), float(high)
 
 
 # --------------------------------------------------------------------------------------------------------------
