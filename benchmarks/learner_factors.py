@@ -134,9 +134,11 @@ FACTORS: dict[str, tuple[str, dict[str, Any]] | tuple[str, dict[str, Any], type]
         },
     ),
     "gate_keep_ties_monitor": ("core", {"rollback_mode": "keep", "no_evidence": "monitor"}),
-    # The default gate (a rollback keeps the working actor) with each side of a pair drawing its own noise: the
-    # pair's two episodes share only their start, so they are less alike as training data
+    # The lane's gate with each side of a pair drawing its own noise: the pair's two episodes share only their
+    # start, so they are less alike as training data (the shifted pendulum's default since its 20 seeds), and the
+    # lane's gate with common noise, the ablation of that default
     "gate_keep_independent_noise": ("core", {"gate_common_noise": False}),
+    "gate_common_noise": ("core", {"gate_common_noise": True}),
     # The pairs and their data without the decisions: every candidate promoted (anchor far below any score), so
     # what is left of the gate's cost is the pairs' effect on the learner's data
     "gate_always_promote": ("core", {"gate_kwargs": dict(ALWAYS_PROMOTE)}),

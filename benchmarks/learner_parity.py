@@ -90,6 +90,7 @@ GATE_LANE_KEYS = (
     "gate_cut_at_horizon",
     "gate_pairing",
     "gate_replay_limit",
+    "gate_common_noise",
     "gate_pair_slots",
     "gate_final_decision",
 )

@@ -7,7 +7,7 @@
 # episodes), gate_profile ('default' | 'paper'), gate_kwargs (GateProfile fields, a YAML mapping such as
 # {n_seeds: 8, threshold_rule: adaptive, q: 0.9} or a "dict(...)" string like policy_kwargs; n_seeds is the
 # number of pairs per decision), gate_horizon, gate_cut_at_horizon, gate_pair_slots, gate_pairing,
-# gate_replay_limit, gate_final_decision, monitor_mode, rollback_mode, no_evidence, train_on_incumbent, blend_coef,
+# gate_replay_limit, gate_common_noise, gate_final_decision, monitor_mode, rollback_mode, no_evidence, train_on_incumbent, blend_coef,
 # pivot_*;
 # for the separate gate also gate_every, gate_seed_refresh, gate_deterministic, gate_counts_budget.
 # Override one value on the command line: --hyperparams gate_mode:"'separate'" gate_kwargs:"dict(n_seeds=8)".
@@ -61,6 +61,11 @@ sb3_core/PendulumNoVel-Shift-v0: &pendulum_shift
   use_sde: true
   sde_sample_freq: 4
   target_kl: 0.2
+  # The two sides of a pair draw their own action noise (the reset seed, so the start and the shift condition,
+  # stays shared): with common noise the pair's episodes are near-duplicates in the learner's batch. 20 seeds,
+  # -425.3 / -715.6 / -566.2 against common noise's -555.3 / -812.6 / -688.7 and no gate's -472.6 / -899.6 /
+  # -653.7 (benchmarks/learner_factors.py gate_keep_independent_noise)
+  gate_common_noise: false
 sb3_core/PendulumNoVel-Shift-Mild-v0: *pendulum_shift
 sb3_core/PendulumNoVel-Shift-Severe-v0: *pendulum_shift
 sb3_core/PendulumNoVel-Shift-CoShift-v0: *pendulum_shift
@@ -132,6 +137,12 @@ sb3_core/MetaWorld-reach-v3-Nominal-v0: &metaworld
   gate_profile: 'default'
   gate_kwargs: {n_seeds: 4, threshold_rule: anchored, z_yellow: 1.0, z_green: 0.0}
   gate_final_decision: true
+  # Each side of a pair draws its own action noise (the matched reset seed stays): with 4 envs, 2 slots and
+  # 500-step episodes nearly every step is a pair's, and with common noise each rollout held two near-duplicate
+  # episodes per start. Moderate shift, 200k steps, 3 seeds, worst seed: reach 3646 (common noise 3085), button-press
+  # 3768 (2334, 2 seeds), faucet-open 4490 (2206, 2 seeds); the separate gate's 3328, 3710, 4646
+  # (benchmarks/sweeps/metaworld_gate_own_noise.yml against metaworld_gate.yml)
+  gate_common_noise: false
   pivot_factor: 0.8
   pivot_min_scale: 0.5
   monitor_mode: 'keep'

@@ -30,7 +30,8 @@ def _format_row(row: dict) -> str:
 
 
 #: The shifted pendulum lanes' entry of hyperparams/core.yml (RL-Zoo's tuned ppo_lstm settings of PendulumNoVel with
-#: gSDE, CORE's chunk length, trust region and promote rule), the demo's settings; a test keeps the two in step
+#: gSDE, CORE's chunk length, trust region, promote rule and pair noise), the demo's settings; a test keeps the two
+#: in step
 PENDULUM_LANE: dict[str, Any] = dict(
     n_steps=1024,
     batch_size=128,
@@ -46,6 +47,7 @@ PENDULUM_LANE: dict[str, Any] = dict(
     chunk_len=32,
     gate_kwargs=dict(n_seeds=4, threshold_rule="anchored", z_yellow=1.0, z_green=-1.0),
     gate_final_decision=True,
+    gate_common_noise=False,
 )
 
 

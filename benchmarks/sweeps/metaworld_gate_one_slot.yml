@@ -10,4 +10,4 @@ methods: [core]
 seeds: 3
 budget: 200000
 overrides:
-  core: {gate_pair_slots: 1}
+  core: {gate_pair_slots: 1, gate_common_noise: true}

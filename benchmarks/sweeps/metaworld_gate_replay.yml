@@ -11,4 +11,4 @@ methods: [core]
 seeds: 3
 budget: 200000
 overrides:
-  core: {gate_pairing: replay}
+  core: {gate_pairing: replay, gate_common_noise: true}

@@ -18,6 +18,8 @@ presets:
 - severe
 eval_seeds: 10
 hyperparams: null
-overrides: {}
+overrides:
+  core:
+    gate_common_noise: true
 checkpoint_every: 10
 name: metaworld-gate

@@ -17,5 +17,6 @@ hyperparams: null
 overrides:
   core:
     gate_pair_slots: 1
+    gate_common_noise: true
 checkpoint_every: 10
 name: metaworld-gate-one-slot

@@ -19,5 +19,6 @@ hyperparams: null
 overrides:
   core:
     gate_pairing: replay
+    gate_common_noise: true
 checkpoint_every: 10
 name: metaworld-gate-replay

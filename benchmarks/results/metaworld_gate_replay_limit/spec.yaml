@@ -19,5 +19,6 @@ overrides:
   core:
     gate_pairing: replay
     gate_replay_limit: 1
+    gate_common_noise: true
 checkpoint_every: 10
 name: metaworld-gate-replay-limit
