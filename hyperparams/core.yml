@@ -7,8 +7,8 @@
 # episodes), gate_profile ('default' | 'paper'), gate_kwargs (GateProfile fields, a YAML mapping such as
 # {n_seeds: 8, threshold_rule: adaptive, q: 0.9} or a "dict(...)" string like policy_kwargs; n_seeds is the
 # number of pairs per decision), gate_horizon, gate_cut_at_horizon, gate_pair_slots, gate_pairing,
-# gate_replay_limit, gate_common_noise, gate_final_decision, monitor_mode, rollback_mode, no_evidence, train_on_incumbent, blend_coef,
-# pivot_*;
+# gate_replay_limit, gate_common_noise, gate_final_decision, monitor_mode, rollback_mode, no_evidence,
+# train_on_incumbent, blend_coef, pivot_*;
 # for the separate gate also gate_every, gate_seed_refresh, gate_deterministic, gate_counts_budget.
 # Override one value on the command line: --hyperparams gate_mode:"'separate'" gate_kwargs:"dict(n_seeds=8)".
 
@@ -139,8 +139,8 @@ sb3_core/MetaWorld-reach-v3-Nominal-v0: &metaworld
   gate_final_decision: true
   # Each side of a pair draws its own action noise (the matched reset seed stays): with 4 envs, 2 slots and
   # 500-step episodes nearly every step is a pair's, and with common noise each rollout held two near-duplicate
-  # episodes per start. Moderate shift, 200k steps, 3 seeds, worst seed: reach 3646 (common noise 3085), button-press
-  # 3768 (2334, 2 seeds), faucet-open 4490 (2206, 2 seeds); the separate gate's 3328, 3710, 4646
+  # episodes per start. Moderate shift, 200k steps, 3 seeds, worst seed: reach 3646 (common noise 3085),
+  # button-press 3768 (2334, 2 seeds), faucet-open 4490 (2206, 2 seeds); the separate gate's 3328, 3710, 4646
   # (benchmarks/sweeps/metaworld_gate_own_noise.yml against metaworld_gate.yml)
   gate_common_noise: false
   pivot_factor: 0.8
