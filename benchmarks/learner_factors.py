@@ -16,7 +16,7 @@ from concurrent.futures import ProcessPoolExecutor, as_completed
 from typing import Any
 
 from diagnostic_models import SeededEpisodesCORE, TwinEpisodesCORE
-from learner_parity import LANES, METHODS, VARIANTS, cached_run, run_one, summary
+from learner_parity import LANES, METHODS, VARIANTS, cached_run, run_one, run_path, summary
 from rl_zoo3.utils import linear_schedule
 
 #: Gate thresholds that promote every candidate (the anchor far below any score): the gate decides nothing
@@ -236,12 +236,12 @@ def main() -> None:
         for variant in args.variants:
             for seed in args.seeds:
                 if args.baseline:  # trained by learner_parity.py; a missing run is left out, not trained here
-                    path = os.path.join(args.out, "runs", f"{lane}-{variant}-{args.baseline}-seed{seed}.json")
+                    path = run_path(args.out, lane, variant, args.baseline, seed)
                     record = cached_run(path, lane, variant, args.baseline)
                     if record is not None:
                         records.append(record)
                 for name in ["recurrent_ppo", *(f"factor_{f}" for f in args.factors)]:
-                    path = os.path.join(args.out, "runs", f"{lane}-{variant}-{name}-seed{seed}.json")
+                    path = run_path(args.out, lane, variant, name, seed)
                     entry = ("recurrent_ppo", {}) if name == "recurrent_ppo" else FACTORS[name[len("factor_") :]]
                     method, overrides, algo = entry[0], entry[1], entry[2] if len(entry) > 2 else None
                     record = cached_run(path, lane, variant, method, overrides)

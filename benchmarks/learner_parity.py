@@ -289,7 +289,7 @@ def run_one(
         "settings": {k: repr(v) for k, v in kwargs.items()},
         "versions": _versions(),
     }
-    path = os.path.join(out, "runs", f"{lane}-{variant}-{label}-seed{seed}.json")
+    path = run_path(out, lane, variant, label, seed)
     tmp = f"{path}.tmp"
     with open(tmp, "w") as fh:
         json.dump(record, fh, indent=1)
@@ -328,6 +328,11 @@ def _versions() -> dict[str, str]:
     }
 
 
+def run_path(out: str, lane: str, variant: str, name: str, seed: int) -> str:
+    """Where the run of method or factor ``name`` on ``lane`` / ``variant`` with ``seed`` is stored under ``out``."""
+    return os.path.join(out, "runs", f"{lane}-{variant}-{name}-seed{seed}.json")
+
+
 def summary(records: list[dict[str, Any]], methods: list[str], baseline: str | None = None) -> str:
     """One row per lane, variant and method. With ``baseline`` (a method), a last column gives each other method's
     CVaR_40 minus the baseline's on the seeds both ran, with its paired bootstrap 95% interval: with 20 seeds the
@@ -344,6 +349,7 @@ def summary(records: list[dict[str, Any]], methods: list[str], baseline: str | N
     for (lane, variant), by_method in sorted(groups.items()):
         reference = by_method.get("recurrent_ppo")
         ref_mean = float(np.mean([r["mean_return"] for r in reference])) if reference else float("nan")
+        base = {r["seed"]: r["mean_return"] for r in by_method.get(baseline, [])} if baseline else {}
         for method in methods:
             runs = sorted(by_method.get(method, []), key=lambda r: r["seed"])
             if not runs:
@@ -365,7 +371,6 @@ def summary(records: list[dict[str, Any]], methods: list[str], baseline: str | N
                 f"{cvar(means, 0.4):.1f} | {speed:.0f} | {rel:+.1%} | {gate} |"
             )
             if baseline:
-                base = {r["seed"]: r["mean_return"] for r in by_method.get(baseline, [])}
                 shared = [r for r in runs if r["seed"] in base]
                 cell = ""
                 if method != baseline and shared:
@@ -398,7 +403,7 @@ def main() -> None:
         for variant in args.variants:
             for method in args.methods:
                 for seed in args.seeds:
-                    path = os.path.join(args.out, "runs", f"{lane}-{variant}-{method}-seed{seed}.json")
+                    path = run_path(args.out, lane, variant, method, seed)
                     record = None if method in args.rerun else cached_run(path, lane, variant, method)
                     if record is not None:
                         records.append(record)

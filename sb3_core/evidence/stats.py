@@ -138,6 +138,11 @@ class Summary:
         return (self.ci_high - self.ci_low) / 2.0
 
 
+def _check_confidence(confidence: float) -> None:
+    if not 0.0 < confidence < 1.0:
+        raise ValueError(f"confidence must be in (0, 1), got {confidence!r}")
+
+
 def t_interval(scores: ArrayLike, confidence: float = 0.95) -> tuple[float, float]:
     """Student-t confidence interval of the mean: ``mean -/+ t_{(1+c)/2, n-1} * sd(ddof=1) / sqrt(n)``.
 
@@ -149,8 +154,7 @@ def t_interval(scores: ArrayLike, confidence: float = 0.95) -> tuple[float, floa
     from scipy import stats as scipy_stats
 
     x = _scores(scores)
-    if not 0.0 < confidence < 1.0:
-        raise ValueError(f"confidence must be in (0, 1), got {confidence!r}")
+    _check_confidence(confidence)
     if x.size < 2:
         return math.nan, math.nan
     half = float(scipy_stats.t.ppf(0.5 + confidence / 2.0, x.size - 1)) * float(x.std(ddof=1)) / math.sqrt(x.size)
@@ -271,8 +275,7 @@ def delta_cvar_interval(
     _pairs(candidate, baseline)
     c = _scores(candidate, "candidate")
     b = _scores(baseline, "baseline")
-    if not 0.0 < confidence < 1.0:
-        raise ValueError(f"confidence must be in (0, 1), got {confidence!r}")
+    _check_confidence(confidence)
     if n_resamples < 1:
         raise ValueError(f"n_resamples must be >= 1, got {n_resamples}")
     rng = np.random.default_rng(seed)
