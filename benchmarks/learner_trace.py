@@ -1,0 +1,113 @@
+"""Per-iteration trace of one sweep run's learner: SB3's training logs (action std, approx KL, clip fraction,
+learning rate, ...) and the gate's, at every iteration, to see where a run that falls short stops moving.
+
+The run is built as the sweep builds it (``resolve_run``, ``make_run_env``, the run's seed), so with the same
+code it repeats the sweep's run; the trace is SB3's CSV logger output, ``<out>/<run id>/progress.csv``.
+
+    python benchmarks/learner_trace.py benchmarks/sweeps/metaworld_gate_own_noise.yml \\
+        --task sb3_core/MetaWorld-faucet-open-v3-Shift-v0 --method core --seed 1 --out benchmarks/results/learner_trace
+
+``--compare FOLDER ...`` prints the traces side by side instead: each key's mean over bins of ``--every`` env
+steps, up to the shortest trace (a killed trace still compares on the steps it reached):
+
+    python benchmarks/learner_trace.py --compare benchmarks/results/learner_trace/faucet-open-v3__core__seed1 \\
+        benchmarks/results/learner_trace/faucet-open-v3__core_no_gate__seed1
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import json
+import os
+import time
+
+import torch as th
+from stable_baselines3.common.logger import configure
+
+import sb3_core.envs  # noqa: F401  (registers the ids)
+from sb3_core import GateLogCallback
+from sb3_core.evidence.sweep import SweepSpec, make_run_env, resolve_run
+
+#: Keys of the side-by-side table: what the learner moved (KL, std, clip fraction) and what the critic fits
+COMPARED_KEYS = (
+    "rollout/ep_rew_mean",
+    "train/approx_kl",
+    "train/clip_fraction",
+    "train/std",
+    "train/learning_rate",
+    "train/explained_variance",
+)
+
+
+def read_trace(folder: str) -> list[tuple[int, dict[str, float]]]:
+    """``(env steps, values)`` per iteration. SB3 writes the rollout's keys and the update's keys on separate
+    rows; each update's row is joined to the rollout row before it."""
+    rows: list[tuple[int, dict[str, float]]] = []
+    with open(os.path.join(folder, "progress.csv"), encoding="utf-8") as fh:
+        for row in csv.DictReader(fh):
+            values = {key: float(value) for key, value in row.items() if value not in ("", None)}
+            if "time/total_timesteps" in values:
+                rows.append((int(values["time/total_timesteps"]), values))
+            elif rows:
+                rows[-1][1].update(values)
+    return rows
+
+
+def compare(folders: list[str], every: int) -> str:
+    """Markdown: per bin of ``every`` env steps, each trace's mean of every key of :data:`COMPARED_KEYS`."""
+    traces = [read_trace(folder) for folder in folders]
+    last = min(trace[-1][0] for trace in traces)
+    names = [os.path.basename(os.path.normpath(folder)) for folder in folders]
+    header = ["env steps", *[f"{key.split('/')[1]} ({n + 1})" for key in COMPARED_KEYS for n in range(len(traces))]]
+    lines = [" / ".join(f"({n + 1}) {name}" for n, name in enumerate(names)), ""]
+    lines += ["| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
+    for start in range(0, last, every):
+        cells = [f"{start // 1000}k-{min(start + every, last) // 1000}k"]
+        for key in COMPARED_KEYS:
+            for trace in traces:
+                values = [v[key] for t, v in trace if start < t <= start + every and t <= last and key in v]
+                cells.append(f"{sum(values) / len(values):.4g}" if values else "-")
+        lines.append("| " + " | ".join(cells) + " |")
+    return "\n".join(lines) + "\n"
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser.add_argument("spec", nargs="?", help="a sweep spec (benchmarks/sweeps/*.yml)")
+    parser.add_argument("--task")
+    parser.add_argument("--method")
+    parser.add_argument("--seed", type=int)
+    parser.add_argument("--budget", type=int, default=None, help="env steps (default: the spec's)")
+    parser.add_argument("--out", default="benchmarks/results/learner_trace")
+    parser.add_argument("--compare", nargs="+", metavar="FOLDER", help="traces to print side by side")
+    parser.add_argument("--every", type=int, default=20_000, help="--compare: env steps per bin")
+    args = parser.parse_args()
+    if args.compare:
+        print(compare(args.compare, args.every), end="")
+        return
+    if args.spec is None or args.task is None or args.method is None or args.seed is None:
+        parser.error("a trace needs SPEC, --task, --method and --seed (or --compare FOLDER ...)")
+
+    spec = SweepSpec.from_file(args.spec)
+    runs = [r for r in spec.runs() if (r.task, r.method, r.seed) == (args.task, args.method, args.seed)]
+    if not runs:
+        raise SystemExit(f"{args.spec} has no run of task {args.task!r}, method {args.method!r}, seed {args.seed}")
+    run = runs[0]
+    th.set_num_threads(1)
+    resolved = resolve_run(run)
+    env = make_run_env(run, resolved)
+    model = resolved.algo_class(env=env, seed=run.seed, verbose=0, **resolved.kwargs)
+    folder = os.path.join(args.out, run.run_id)
+    os.makedirs(folder, exist_ok=True)
+    model.set_logger(configure(folder, ["csv"]))
+    callbacks = [GateLogCallback(os.path.join(folder, "gate.jsonl"))] if getattr(model, "gate", False) else []
+    start = time.perf_counter()
+    model.learn(args.budget or run.budget, callback=callbacks or None)
+    with open(os.path.join(folder, "run.json"), "w", encoding="utf-8") as fh:
+        json.dump({"run_id": run.run_id, "spec": args.spec, "seconds": time.perf_counter() - start}, fh)
+    print(f"wrote {folder}/progress.csv")
+
+
+if __name__ == "__main__":
+    main()
