@@ -23,11 +23,15 @@ import os
 import time
 
 import torch as th
+from diagnostic_models import SeededEpisodesCORE, TwinEpisodesCORE
 from stable_baselines3.common.logger import configure
 
 import sb3_core.envs  # noqa: F401  (registers the ids)
-from sb3_core import GateLogCallback
+from sb3_core import CORE, GateLogCallback
 from sb3_core.evidence.sweep import SweepSpec, make_run_env, resolve_run
+
+#: --episodes: the no-gate learners whose envs restart with seeds in twos (the pairs' shared starts) or alone
+DIAGNOSTIC_MODELS = {"twin": TwinEpisodesCORE, "seeded": SeededEpisodesCORE}
 
 #: Keys of the side-by-side table: what the learner moved (KL, std, clip fraction) and what the critic fits
 COMPARED_KEYS = (
@@ -80,6 +84,13 @@ def main() -> None:
     parser.add_argument("--seed", type=int)
     parser.add_argument("--budget", type=int, default=None, help="env steps (default: the spec's)")
     parser.add_argument("--out", default="benchmarks/results/learner_trace")
+    parser.add_argument(
+        "--episodes",
+        choices=tuple(DIAGNOSTIC_MODELS),
+        default=None,
+        help="a no-gate CORE run whose envs restart together with seeds in twos (twin) or each its own (seeded); "
+        "see diagnostic_models.py",
+    )
     parser.add_argument("--compare", nargs="+", metavar="FOLDER", help="traces to print side by side")
     parser.add_argument("--every", type=int, default=20_000, help="--compare: env steps per bin")
     args = parser.parse_args()
@@ -97,15 +108,22 @@ def main() -> None:
     th.set_num_threads(1)
     resolved = resolve_run(run)
     env = make_run_env(run, resolved)
-    model = resolved.algo_class(env=env, seed=run.seed, verbose=0, **resolved.kwargs)
-    folder = os.path.join(args.out, run.run_id)
+    algo_class = resolved.algo_class
+    name = run.run_id
+    if args.episodes is not None:
+        if resolved.algo_class is not CORE or resolved.kwargs.get("gate", True):
+            parser.error("--episodes changes a no-gate CORE run (a method such as core_no_gate)")
+        algo_class, name = DIAGNOSTIC_MODELS[args.episodes], f"{run.run_id}__{args.episodes}_episodes"
+    model = algo_class(env=env, seed=run.seed, verbose=0, **resolved.kwargs)
+    folder = os.path.join(args.out, name)
     os.makedirs(folder, exist_ok=True)
     model.set_logger(configure(folder, ["csv"]))
     callbacks = [GateLogCallback(os.path.join(folder, "gate.jsonl"))] if getattr(model, "gate", False) else []
     start = time.perf_counter()
     model.learn(args.budget or run.budget, callback=callbacks or None)
     with open(os.path.join(folder, "run.json"), "w", encoding="utf-8") as fh:
-        json.dump({"run_id": run.run_id, "spec": args.spec, "seconds": time.perf_counter() - start}, fh)
+        record = {"run_id": run.run_id, "spec": args.spec, "episodes": args.episodes}
+        json.dump({**record, "seconds": time.perf_counter() - start}, fh)
     print(f"wrote {folder}/progress.csv")
 
 
