@@ -18,11 +18,14 @@ from __future__ import annotations
 
 import argparse
 import csv
+import dataclasses
 import json
 import os
 import time
+from typing import Any
 
 import torch as th
+import yaml
 from diagnostic_models import SeededEpisodesCORE, TwinEpisodesCORE
 from stable_baselines3.common.logger import configure
 
@@ -76,6 +79,22 @@ def compare(folders: list[str], every: int) -> str:
     return "\n".join(lines) + "\n"
 
 
+def _parse_setting(parser: argparse.ArgumentParser, item: str) -> tuple[str, Any]:
+    key, sep, value = item.partition("=")
+    if not sep or not key:
+        parser.error(f"--set takes KEY=YAML, got {item!r}")
+    return key, yaml.safe_load(value)
+
+
+def _settings(items: list[str]) -> dict[str, str]:
+    """--set items as they name the trace's folder (the YAML text, spaces and braces dropped)."""
+    table = str.maketrans("", "", " {}'\"")
+    return {
+        key: value.translate(table).replace(":", "-").replace(",", "_")
+        for key, _, value in (item.partition("=") for item in items)
+    }
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("spec", nargs="?", help="a sweep spec (benchmarks/sweeps/*.yml)")
@@ -91,6 +110,14 @@ def main() -> None:
         help="a no-gate CORE run whose envs restart together with seeds in twos (twin) or each its own (seeded); "
         "see diagnostic_models.py",
     )
+    parser.add_argument(
+        "--set",
+        nargs="+",
+        default=[],
+        metavar="KEY=YAML",
+        help="hyperparameters over the run's (as a spec's overrides), e.g. train_on_incumbent=false",
+    )
+    parser.add_argument("--label", default=None, help="the trace folder's suffix (default: from --set)")
     parser.add_argument("--compare", nargs="+", metavar="FOLDER", help="traces to print side by side")
     parser.add_argument("--every", type=int, default=20_000, help="--compare: env steps per bin")
     args = parser.parse_args()
@@ -105,11 +132,15 @@ def main() -> None:
     if not runs:
         raise SystemExit(f"{args.spec} has no run of task {args.task!r}, method {args.method!r}, seed {args.seed}")
     run = runs[0]
+    if args.set:
+        sets = dict(_parse_setting(parser, item) for item in args.set)
+        run = dataclasses.replace(run, overrides={**run.overrides, **sets})
     th.set_num_threads(1)
     resolved = resolve_run(run)
     env = make_run_env(run, resolved)
     algo_class = resolved.algo_class
-    name = run.run_id
+    suffix = f"__{args.label}" if args.label else "".join(f"__{k}={v}" for k, v in sorted(_settings(args.set).items()))
+    name = run.run_id + suffix
     if args.episodes is not None:
         if resolved.algo_class is not CORE or resolved.kwargs.get("gate", True):
             parser.error("--episodes changes a no-gate CORE run (a method such as core_no_gate)")
