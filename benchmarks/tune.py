@@ -118,8 +118,13 @@ def trials_done(study: optuna.Study | None) -> int:
     return 0 if study is None else len(study.get_trials(deepcopy=False, states=COUNTED))
 
 
-def zoo_arguments(algo: str, lane: str, budget: TuningBudget, out: Path) -> list[str]:
-    """``sb3-core-zoo train`` arguments of one study: the same for every algorithm but ``--algo``."""
+def zoo_arguments(algo: str, lane: str, budget: TuningBudget, out: Path, trials_before: int = 0) -> list[str]:
+    """``sb3-core-zoo train`` arguments of one study: the same for every algorithm but ``--algo``.
+
+    :param trials_before: trials the study already holds. The zoo seeds its sampler (and the trials' training)
+        with ``--seed``: a resumed study with the seed of its start would draw its first trials again, so it goes
+        on with ``seed + trials_before``
+    """
     return [
         "train",
         "--algo",
@@ -150,7 +155,7 @@ def zoo_arguments(algo: str, lane: str, budget: TuningBudget, out: Path) -> list
         "--pruner",
         "median",
         "--seed",
-        str(budget.seed),
+        str(budget.seed + trials_before),
         "--no-optim-plots",
     ]
 
@@ -160,13 +165,14 @@ def run_study(algo: str, lane: str, budget: TuningBudget, out: Path) -> str:
     study = load_study(out, algo, lane)
     stale = 0 if study is None else fail_stale_trials(study)
     before = trials_done(study)
+    trials_before = 0 if study is None else len(study.trials)
     if before >= budget.trials:
         return f"{study_name(algo, lane)}: {before} trials, done"
     log = out / "logs" / f"{study_name(algo, lane)}.txt"
     log.parent.mkdir(parents=True, exist_ok=True)
     with log.open("a") as handle:
         completed = subprocess.run(
-            [sys.executable, "-m", "zoo_plugin", *zoo_arguments(algo, lane, budget, out)],
+            [sys.executable, "-m", "zoo_plugin", *zoo_arguments(algo, lane, budget, out, trials_before)],
             stdout=handle,
             stderr=subprocess.STDOUT,
             cwd=ROOT,

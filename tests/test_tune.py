@@ -45,6 +45,9 @@ def test_every_algorithm_gets_the_same_zoo_arguments_but_its_name(tune, tmp_path
     assert core[core.index("--max-total-trials") + 1] == "7" and core[core.index("-n") + 1] == "5000"
     assert core[core.index("--n-evaluations") + 1] == "2" and core[core.index("--eval-episodes") + 1] == "3"
     assert core[core.index("--seed") + 1] == "4" and "-optimize" in core
+    # A resumed study must not redraw its first trials: its sampler goes on from the seed plus the trials it holds
+    resumed = tune.zoo_arguments("core", LANE, budget, tmp_path, trials_before=5)
+    assert resumed[resumed.index("--seed") + 1] == "9"
 
 
 def test_stale_running_trials_are_failed_and_not_counted(tune, tmp_path: pathlib.Path) -> None:
