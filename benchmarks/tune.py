@@ -256,7 +256,8 @@ def summary(out: Path, lanes: tuple[str, ...], budget: TuningBudget) -> str:
         "# Fair tuning",
         "",
         f"RL-Zoo `-optimize`, the same budget for every study: {budget.trials} trials of {budget.timesteps} env "
-        f"steps, TPE sampler (seed {budget.seed}), median pruner, {budget.evaluations} evaluations of "
+        f"steps, TPE sampler (seed {budget.seed}; a resumed study goes on from the seed plus its trials), median "
+        f"pruner, {budget.evaluations} evaluations of "
         f"{budget.eval_episodes} deterministic episodes per trial (`python benchmarks/tune.py run`).",
     ]
     for lane in lanes:
