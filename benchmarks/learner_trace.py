@@ -70,13 +70,17 @@ def compare(folders: list[str], every: int) -> str:
     lines = [" / ".join(f"({n + 1}) {name}" for n, name in enumerate(names)), ""]
     lines += ["| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
     for start in range(0, last, every):
-        cells = [f"{start // 1000}k-{min(start + every, last) // 1000}k"]
+        cells = [f"{_steps(start)}-{_steps(min(start + every, last))}"]
         for key in COMPARED_KEYS:
             for trace in traces:
                 values = [v[key] for t, v in trace if start < t <= start + every and t <= last and key in v]
                 cells.append(f"{sum(values) / len(values):.4g}" if values else "-")
         lines.append("| " + " | ".join(cells) + " |")
     return "\n".join(lines) + "\n"
+
+
+def _steps(n: int) -> str:
+    return f"{n // 1000}k" if n >= 1000 else str(n)
 
 
 def _parse_setting(parser: argparse.ArgumentParser, item: str) -> tuple[str, Any]:
