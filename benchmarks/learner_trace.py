@@ -31,7 +31,7 @@ from stable_baselines3.common.logger import configure
 
 import sb3_core.envs  # noqa: F401  (registers the ids)
 from sb3_core import CORE, GateLogCallback
-from sb3_core.evidence.sweep import SweepSpec, make_run_env, resolve_run
+from sb3_core.evidence.sweep import SweepSpec, make_run_env, make_run_model, resolve_run
 
 #: --episodes: the no-gate learners whose envs restart with seeds in twos (the pairs' shared starts) or alone
 DIAGNOSTIC_MODELS = {"twin": TwinEpisodesCORE, "seeded": SeededEpisodesCORE}
@@ -142,14 +142,15 @@ def main() -> None:
     th.set_num_threads(1)
     resolved = resolve_run(run)
     env = make_run_env(run, resolved)
-    algo_class = resolved.algo_class
-    suffix = f"__{args.label}" if args.label else "".join(f"__{k}={v}" for k, v in sorted(_settings(args.set).items()))
-    name = run.run_id + suffix
+    algo_class = None
+    name = run.run_id
     if args.episodes is not None:
         if resolved.algo_class is not CORE or resolved.kwargs.get("gate", True):
             parser.error("--episodes changes a no-gate CORE run (a method such as core_no_gate)")
-        algo_class, name = DIAGNOSTIC_MODELS[args.episodes], f"{run.run_id}__{args.episodes}_episodes"
-    model = algo_class(env=env, seed=run.seed, verbose=0, **resolved.kwargs)
+        algo_class = DIAGNOSTIC_MODELS[args.episodes]
+        name += f"__{args.episodes}_episodes"
+    name += f"__{args.label}" if args.label else "".join(f"__{k}={v}" for k, v in sorted(_settings(args.set).items()))
+    model = make_run_model(run, resolved, env, algo_class)
     folder = os.path.join(args.out, name)
     os.makedirs(folder, exist_ok=True)
     model.set_logger(configure(folder, ["csv"]))

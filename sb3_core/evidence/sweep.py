@@ -444,6 +444,12 @@ def make_run_env(run: RunSpec, resolved: ResolvedEntry) -> VecEnv:
     return env
 
 
+def make_run_model(run: RunSpec, resolved: ResolvedEntry, env: VecEnv, algo_class: type | None = None) -> Any:
+    """The run's new model as the sweep trains it: the entry's algorithm (or ``algo_class``, a subclass standing in
+    for it in a diagnostic) on ``env``, with the entry's keyword arguments and the run's seed."""
+    return (algo_class or resolved.algo_class)(env=env, seed=run.seed, verbose=0, **resolved.kwargs)
+
+
 def load_entry(run: RunSpec) -> dict[str, Any]:
     """The run's hyperparameter entry as resolved (file, ablation switches, overrides), checked by
     :func:`resolve_run`."""
@@ -664,7 +670,7 @@ def _train_and_evaluate(run: RunSpec, record: dict[str, Any], gate_log_path: str
             keep = [i for i, t in enumerate(saved["timesteps"]) if t <= model.num_timesteps]
             curve = {key: [saved[key][i] for i in keep] for key in curve}
     else:
-        model = algo_class(env=env, seed=run.seed, verbose=0, **resolved.kwargs)
+        model = make_run_model(run, resolved, env)
 
     class _Curve(BaseCallback):
         """SB3's rollout/ep_rew_mean (mean of the last 100 training episodes) at the end of every rollout."""
