@@ -85,6 +85,20 @@ def test_spec_file_errors(tmp_path):
         SweepSpec.from_file(bad)
 
 
+def test_a_relative_hyperparams_folder_is_read_beside_the_spec_file(tmp_path, monkeypatch):
+    specs = tmp_path / "benchmarks" / "sweeps"
+    specs.mkdir(parents=True)
+    (tmp_path / "hyperparams" / "tuned").mkdir(parents=True)
+    path = specs / "spec.yml"
+    path.write_text("suite: smoke\nhyperparams: ../../hyperparams/tuned\n")
+    # from a working directory where the relative path names nothing
+    monkeypatch.chdir(specs.parent)
+    assert SweepSpec.from_file(path).hyperparams == str(tmp_path / "hyperparams" / "tuned")
+    path.write_text("suite: smoke\nhyperparams: nowhere\n")
+    with pytest.raises(SpecError, match="field 'hyperparams': not a folder: 'nowhere'"):
+        SweepSpec.from_file(path)
+
+
 def test_ablation_entries_switch_what_they_name():
     spec = tiny_spec(methods=list(sweep.ABLATIONS))
     entries = {run.method: sweep.load_entry(run) for run in spec.runs()}

@@ -281,13 +281,15 @@ class SweepSpec:
                 raw = yaml.safe_load(fh)
             except yaml.YAMLError as error:
                 raise SpecError(f"{path}: not valid YAML: {error}") from error
-        spec = cls.from_dict(raw or {}, source=path)
-        # Hyperparameter folders are relative to the spec file
-        if spec.hyperparams is not None and not os.path.isabs(str(raw.get("hyperparams"))):
-            folder = os.path.join(os.path.dirname(os.path.abspath(path)), str(raw["hyperparams"]))
+        raw = raw or {}
+        # A relative hyperparameter folder is read from the spec file's folder when it is there (else from the
+        # working directory), before the spec checks that it exists
+        hyperparams = raw.get("hyperparams") if isinstance(raw, Mapping) else None
+        if hyperparams is not None and not os.path.isabs(str(hyperparams)):
+            folder = os.path.join(os.path.dirname(os.path.abspath(path)), str(hyperparams))
             if os.path.isdir(folder):
-                spec = dataclasses.replace(spec, hyperparams=folder)
-        return spec
+                raw = {**raw, "hyperparams": folder}
+        return cls.from_dict(raw, source=path)
 
     def to_dict(self) -> dict[str, Any]:
         out = dataclasses.asdict(self)
