@@ -11,6 +11,13 @@ the table has finished (a comparison on the same seeds), and the table is writte
     python benchmarks/sweep_summary.py benchmarks/results/metaworld_gate \\
         benchmarks/results/metaworld_gate_replay:core=core_replayed_pairs --complete \\
         --out benchmarks/results/metaworld_gate_replay/comparison.md
+
+``--curves STEPS`` writes the training curves instead: the mean return of the training episodes that ended in
+each bin of STEPS env steps, one column per run (a dash where a run has no episode in the bin):
+
+    python benchmarks/sweep_summary.py benchmarks/results/metaworld_gate_own_noise:core=block \\
+        benchmarks/results/metaworld_gate_faucet_every_3 --tasks faucet-open-v3 --seeds 1 --curves 20000 \\
+        --out /tmp/curves.md
 """
 
 from __future__ import annotations
@@ -76,15 +83,48 @@ def summary(runs: list[dict[str, Any]], complete: bool = False) -> str:
     return "\n".join(lines) + "\n"
 
 
+def curves(runs: list[dict[str, Any]], every: int) -> str:
+    """Per task, the mean return of the training episodes ending in each bin of ``every`` env steps, one column
+    per (method, seed); the bins go as far as the longest run."""
+    if every < 1:
+        raise SystemExit(f"--curves must be >= 1 env step, got {every}")
+    lines = []
+    for task in sorted({r["task_name"] for r in runs}):
+        of_task = sorted((r for r in runs if r["task_name"] == task), key=lambda r: (r["method"], r["seed"]))
+        series = [(np.asarray(r["curve"]["timesteps"]), np.asarray(r["curve"]["mean_return"])) for r in of_task]
+        last = max((int(t.max()) for t, _ in series if t.size), default=0)
+        lines += [
+            f"| {task}, env steps | " + " | ".join(f"{r['method']} s{r['seed']}" for r in of_task) + " |",
+            "|---" * (len(of_task) + 1) + "|",
+        ]
+        for end in range(every, last + every, every):
+            cells = []
+            for steps, returns in series:
+                in_bin = returns[(steps > end - every) & (steps <= end)]
+                cells.append(f"{in_bin.mean():.0f}" if in_bin.size else "-")
+            lines.append(f"| {end} | " + " | ".join(cells) + " |")
+        lines.append("")
+    return "\n".join(lines)
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     parser.add_argument("folders", nargs="+", metavar="FOLDER", help="results folders, FOLDER:OLD=NEW renames")
     parser.add_argument("--complete", action="store_true", help="per task, only seeds every method has")
+    parser.add_argument("--tasks", nargs="+", metavar="TASK", help="only these tasks (e.g. faucet-open-v3)")
+    parser.add_argument("--seeds", nargs="+", type=int, metavar="SEED", help="only these training seeds")
+    parser.add_argument("--curves", type=int, metavar="STEPS", help="write the training curves in bins of STEPS")
     parser.add_argument("--out", help="where to write the table (default: the one folder's summary.md)")
     args = parser.parse_args()
-    if args.out is None and len(args.folders) > 1:
-        parser.error("several folders need --out")
-    table = summary([run for source in args.folders for run in load_runs(source)], complete=args.complete)
+    if args.out is None and (len(args.folders) > 1 or args.curves is not None):
+        parser.error("several folders, and --curves, need --out")
+    runs = [
+        run
+        for source in args.folders
+        for run in load_runs(source)
+        if (args.tasks is None or run["task_name"] in args.tasks) and (args.seeds is None or run["seed"] in args.seeds)
+    ]
+    table = curves(runs, args.curves) if args.curves is not None else summary(runs, complete=args.complete)
     print(table)
     out = args.out or os.path.join(args.folders[0].partition(":")[0], "summary.md")
     with open(out, "w", encoding="utf-8") as fh:

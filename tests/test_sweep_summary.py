@@ -1,0 +1,62 @@
+"""benchmarks/sweep_summary.py: the per-seed table and the binned training curves of a results folder."""
+
+import importlib.util
+import json
+import pathlib
+
+import pytest
+
+REPO = pathlib.Path(__file__).resolve().parents[1]
+
+
+@pytest.fixture(scope="module")
+def sweep_summary():
+    spec = importlib.util.spec_from_file_location("sweep_summary", REPO / "benchmarks" / "sweep_summary.py")
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
+def _run(method: str, seed: int, mean_return: float, steps: list[int], returns: list[float]) -> dict:
+    return {
+        "status": "ok",
+        "task_name": "reach-v3",
+        "method": method,
+        "seed": seed,
+        "mean_return": mean_return,
+        "success_rate": 1.0,
+        "env_steps": {"gate": 10, "total": 100},
+        "curve": {"timesteps": steps, "mean_return": returns, "success_rate": [1.0] * len(steps)},
+    }
+
+
+def test_curves_average_the_episodes_of_each_bin(sweep_summary):
+    runs = [
+        _run("core", 1, 0.0, [100, 900, 1000, 1500], [1.0, 3.0, 5.0, 7.0]),
+        _run("block", 0, 0.0, [2500], [9.0]),
+    ]
+    table = sweep_summary.curves(runs, every=1000)
+    # columns sorted by (method, seed); bins (0, 1000], (1000, 2000], (2000, 3000]; 1000 falls in the first
+    assert table.splitlines() == [
+        "| reach-v3, env steps | block s0 | core s1 |",
+        "|---|---|---|",
+        "| 1000 | - | 3 |",
+        "| 2000 | - | 7 |",
+        "| 3000 | 9 | - |",
+    ]
+    with pytest.raises(SystemExit, match="--curves must be >= 1"):
+        sweep_summary.curves(runs, every=0)
+
+
+def test_summary_gives_the_worst_seed_and_cvar_and_renames_a_folders_method(sweep_summary, tmp_path):
+    (tmp_path / "runs").mkdir()
+    for seed, value in enumerate([10.0, 20.0, 30.0, 40.0, 50.0]):
+        record = _run("core", seed, value, [1], [1.0])
+        (tmp_path / "runs" / f"reach-v3__core__seed{seed}.json").write_text(json.dumps(record))
+    runs = sweep_summary.load_runs(f"{tmp_path}:core=block")
+    assert {r["method"] for r in runs} == {"block"}
+    (row,) = sweep_summary.summary(runs).splitlines()[2:]
+    # CVaR_40 of five seeds: the mean of the lowest two, (10 + 20) / 2; the gate's share 10 / 100
+    assert row == (
+        "| reach-v3 | block | 0, 1, 2, 3, 4 | 10, 20, 30, 40, 50 | 1.0, 1.0, 1.0, 1.0, 1.0 | 30 | 10 | 15 | 10% |"
+    )
