@@ -583,6 +583,22 @@ def test_final_decision_judges_the_last_update_on_pairs_of_its_own(monkeypatch: 
     assert model._candidate is None and model._pairs is not None and model._pairs.n_complete == 0
 
 
+def test_the_final_decision_takes_gate_final_pairs(monkeypatch: pytest.MonkeyPatch) -> None:
+    # As above, but the final decision needs four pairs: two windows of the two slots, 2 x 200 steps x 4 envs,
+    # while the decisions of training keep n_seeds = 2
+    _spy_final_decision(monkeypatch)
+    model, recorder = _pendulum_pairs(256, 2, gate_final_budget=1.0, gate_final_pairs=4, gate_kwargs=ALWAYS_PROMOTE)
+    assert [(r.decision, r.final, r.n_pairs, r.gate_env_steps) for r in recorder.records] == [
+        ("promote", False, 2, 0),
+        ("promote", True, 4, 1600),
+    ]
+    assert model.total_gate_env_steps == 1600 and model.num_timesteps == 2 * 256 * 4 + 1600
+    # The next learn()'s decisions need n_seeds pairs again
+    assert model._pairs is not None and model._pairs.quota == 2 and model._final_quota() == 4
+    with pytest.raises(ValueError, match="gate_final_pairs must be an integer >= 2"):
+        CORE("MlpLstmPolicy", LANE, gate_final_pairs=1)
+
+
 def test_final_rollback_leaves_the_committed_policy_bit_identical(monkeypatch: pytest.MonkeyPatch) -> None:
     seen = _spy_final_decision(monkeypatch)
     recorder = Recorder()

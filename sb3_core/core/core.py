@@ -135,6 +135,10 @@ class CORE(RiskAwareOnPolicyAlgorithm):
         decision expected to cost more (its windows x the longest scored episode so far x the envs), or with no
         pair scored yet, is skipped; one that reaches the cap before its pairs are complete keeps theta_k (a
         monitor, reason ``"final_budget"``, that accounts the steps)
+    :param gate_final_pairs: complete pairs the final decision needs (None: ``n_seeds``, as every decision). The
+        final decision sets the policy the run ends on, and its pairs cost only the gate's own steps (within
+        ``gate_final_budget``): near convergence a task's episodes can be bimodal (MetaWorld's success or miss), and
+        on four pairs one miss on one side moves the mean delta by a quarter of the gap
     :param gate_common_noise: paired mode: the two sides of a pair share their action noise (common random
         numbers: a smaller variance of the paired deltas, but the two episodes of a pair are near-duplicates as
         training data); False draws each side's noise independently (the reset seeds stay matched)
@@ -220,6 +224,7 @@ class CORE(RiskAwareOnPolicyAlgorithm):
         gate_replay_limit: int | None = None,
         gate_final_decision: bool = True,
         gate_final_budget: float = 0.1,
+        gate_final_pairs: int | None = None,
         gate_common_noise: bool = True,
         train_on_incumbent: bool = True,
         gate_every: int = 1,
@@ -263,6 +268,9 @@ class CORE(RiskAwareOnPolicyAlgorithm):
             isinstance(gate_final_budget, (int, float)) and 0.0 < gate_final_budget <= 1.0,
             f"gate_final_budget must be a share of total_timesteps in (0, 1], got {gate_final_budget!r}",
         )
+        if gate_final_pairs is not None:
+            # Two pairs at least, for a standard error
+            _require_int("gate_final_pairs", gate_final_pairs, 2)
         _require(gate_mode in GATE_MODES, f"gate_mode must be one of {GATE_MODES}, got {gate_mode!r}")
         _require(gate_pairing in GATE_PAIRINGS, f"gate_pairing must be one of {GATE_PAIRINGS}, got {gate_pairing!r}")
         if gate_replay_limit is not None:
@@ -321,6 +329,7 @@ class CORE(RiskAwareOnPolicyAlgorithm):
         self.gate_replay_limit = gate_replay_limit
         self.gate_final_decision = gate_final_decision
         self.gate_final_budget = gate_final_budget
+        self.gate_final_pairs = gate_final_pairs
         self.gate_common_noise = gate_common_noise
         self.train_on_incumbent = train_on_incumbent
         self.gate_every = gate_every
@@ -915,6 +924,7 @@ class CORE(RiskAwareOnPolicyAlgorithm):
         if _same_tensors(working.params, self._incumbent.params):
             return  # no update since the last commit: nothing to judge
         pairs = self._matched_pairs(self.env.num_envs)
+        pairs.quota = self._final_quota()
         # A share of the run's steps (a resumed run's total, as the uninterrupted one's: the same decisions)
         cap = int(getattr(self, "gate_final_budget", 0.1) * self._total_timesteps)
         expected = self._expected_final_steps(pairs)
@@ -924,6 +934,7 @@ class CORE(RiskAwareOnPolicyAlgorithm):
             # last update waits for the next learn() call's first decision
             if self.verbose >= 1:
                 print(f"CORE: no final decision, its pairs would take about {expected} env steps (cap {cap})")
+            pairs.quota = self.gate_profile.n_seeds
             return
         self._candidate_gain = (self._candidate_gain if self._candidate is not None else 0.0) + (
             self._gain_since_candidate
@@ -952,14 +963,20 @@ class CORE(RiskAwareOnPolicyAlgorithm):
         # Whatever was decided, the next learn() starts without a candidate (its first update makes one)
         self._candidate = None
         self._updates_to_candidate = self.gate_every - 1
+        pairs.quota = self.gate_profile.n_seeds
         pairs.restart()
+
+    def _final_quota(self) -> int:
+        """The complete pairs the final decision needs: ``gate_final_pairs``, else ``n_seeds``."""
+        final_pairs = getattr(self, "gate_final_pairs", None)  # None in models saved before it existed
+        return self.gate_profile.n_seeds if final_pairs is None else int(final_pairs)
 
     def _expected_final_steps(self, pairs: MatchedPairs) -> int:
         """The env steps of the final decision's pairs: windows x the longest scored episode of the run so far (a
         window lasts until its last pair ends) x the envs; 0 before any pair was scored. The length is the
         model's own saved state, so a resumed run estimates as the uninterrupted one."""
         length = getattr(self, "longest_scored_episode", 0)
-        windows = -(-self.gate_profile.n_seeds // pairs.pairs_per_window(scoring_only=True))
+        windows = -(-self._final_quota() // pairs.pairs_per_window(scoring_only=True))
         # A sequential window is a unit of two episodes in the one env
         return windows * length * (2 if pairs.sequential else pairs.n_envs)
 
