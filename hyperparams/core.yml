@@ -7,9 +7,9 @@
 # episodes), gate_profile ('default' | 'paper'), gate_kwargs (GateProfile fields, a YAML mapping such as
 # {n_seeds: 8, threshold_rule: adaptive, q: 0.9} or a "dict(...)" string like policy_kwargs; n_seeds is the
 # number of pairs per decision), gate_horizon, gate_cut_at_horizon, gate_pair_slots, gate_pairing,
-# gate_replay_limit, gate_common_noise, gate_final_decision, gate_final_pairs, monitor_mode, rollback_mode, no_evidence,
-# train_on_incumbent, blend_coef, pivot_*;
-# for the separate gate also gate_every, gate_seed_refresh, gate_deterministic, gate_counts_budget.
+# gate_replay_limit, gate_common_noise, gate_final_decision, gate_final_pairs,
+# gate_final_deterministic, gate_every, monitor_mode, rollback_mode, no_evidence, train_on_incumbent, blend_coef,
+# pivot_*; for the separate gate also gate_seed_refresh, gate_deterministic, gate_counts_budget.
 # Override one value on the command line: --hyperparams gate_mode:"'separate'" gate_kwargs:"dict(n_seeds=8)".
 
 # Fast lane: Pendulum-v1 observing (cos, sin) only; 200-step episodes.

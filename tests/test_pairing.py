@@ -599,6 +599,23 @@ def test_the_final_decision_takes_gate_final_pairs(monkeypatch: pytest.MonkeyPat
         CORE("MlpLstmPolicy", LANE, gate_final_pairs=1)
 
 
+@pytest.mark.parametrize("deterministic", [True, False])
+def test_deterministic_final_pairs_score_what_the_matched_evaluation_scores(deterministic: bool) -> None:
+    # Promoted, the model ends on the working actor the final pairs judged. With deterministic final pairs, its
+    # side of them is its deterministic return from each pair's seed (Pendulum-v1 follows its reset seed), the
+    # matched evaluation's; with the training noise it is not
+    from sb3_core import matched_evaluate
+
+    model, recorder = _pendulum_pairs(
+        256, 2, gate_final_budget=1.0, gate_final_deterministic=deterministic, gate_kwargs=ALWAYS_PROMOTE
+    )
+    final = recorder.records[-1]
+    assert final.final and final.decision == "promote" and len(final.seeds) == 2
+    (scores,) = matched_evaluate(model, "Pendulum-v1", seeds=final.seeds)
+    matches = np.isclose(final.candidate_mean_return, scores.returns.mean(), rtol=1e-4)
+    assert matches == deterministic
+
+
 def test_final_rollback_leaves_the_committed_policy_bit_identical(monkeypatch: pytest.MonkeyPatch) -> None:
     seen = _spy_final_decision(monkeypatch)
     recorder = Recorder()

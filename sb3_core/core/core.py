@@ -139,6 +139,9 @@ class CORE(RiskAwareOnPolicyAlgorithm):
         final decision sets the policy the run ends on, and its pairs cost only the gate's own steps (within
         ``gate_final_budget``): near convergence a task's episodes can be bimodal (MetaWorld's success or miss), and
         on four pairs one miss on one side moves the mean delta by a quarter of the gap
+    :param gate_final_deterministic: the final decision's pairs act deterministically (each side's mode), as a
+        deployed policy and the matched evaluation do; nothing of these steps trains, so they need no exploration.
+        False: the sides act with the training noise, as in every other decision
     :param gate_common_noise: paired mode: the two sides of a pair share their action noise (common random
         numbers: a smaller variance of the paired deltas, but the two episodes of a pair are near-duplicates as
         training data); False draws each side's noise independently (the reset seeds stay matched)
@@ -225,6 +228,7 @@ class CORE(RiskAwareOnPolicyAlgorithm):
         gate_final_decision: bool = True,
         gate_final_budget: float = 0.1,
         gate_final_pairs: int | None = None,
+        gate_final_deterministic: bool = False,
         gate_common_noise: bool = True,
         train_on_incumbent: bool = True,
         gate_every: int = 1,
@@ -330,6 +334,7 @@ class CORE(RiskAwareOnPolicyAlgorithm):
         self.gate_final_decision = gate_final_decision
         self.gate_final_budget = gate_final_budget
         self.gate_final_pairs = gate_final_pairs
+        self.gate_final_deterministic = gate_final_deterministic
         self.gate_common_noise = gate_common_noise
         self.train_on_incumbent = train_on_incumbent
         self.gate_every = gate_every
@@ -632,7 +637,9 @@ class CORE(RiskAwareOnPolicyAlgorithm):
                 states = rnn_states.pi if policy is self.policy else self._acting_states(rnn_states.pi)
                 passes[id(policy)] = policy.actor_step(obs, states, episode_starts)
             dist, state = passes[id(policy)]
-            if role == WORKING:
+            if self._scoring_only and getattr(self, "gate_final_deterministic", False):
+                side_actions = dist.get_actions(deterministic=True)  # the final decision's deterministic pairs
+            elif role == WORKING:
                 side_actions = dist.get_actions()  # the working actor's own noise (gSDE: its own matrices)
             elif self.use_sde:
                 side_actions = gsde_with_noise(dist, policy.log_std, self._sde_noise)  # type: ignore[arg-type]
