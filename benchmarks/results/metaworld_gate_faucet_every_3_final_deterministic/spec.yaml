@@ -1,0 +1,22 @@
+suite: metaworld-subset
+methods:
+- core
+seeds:
+- 1
+budget: 200000
+tasks:
+- sb3_core/MetaWorld-faucet-open-v3-Shift-v0
+presets:
+- nominal
+- moderate
+- severe
+eval_seeds: 10
+hyperparams: null
+overrides:
+  core:
+    gate_common_noise: false
+    gate_every: 3
+    gate_final_pairs: 12
+    gate_final_deterministic: true
+checkpoint_every: 10
+name: metaworld-gate-faucet-every-3-final-deterministic
