@@ -931,7 +931,6 @@ class CORE(RiskAwareOnPolicyAlgorithm):
         if _same_tensors(working.params, self._incumbent.params):
             return  # no update since the last commit: nothing to judge
         pairs = self._matched_pairs(self.env.num_envs)
-        pairs.quota = self._final_quota()
         # A share of the run's steps (a resumed run's total, as the uninterrupted one's: the same decisions)
         cap = int(getattr(self, "gate_final_budget", 0.1) * self._total_timesteps)
         expected = self._expected_final_steps(pairs)
@@ -941,7 +940,6 @@ class CORE(RiskAwareOnPolicyAlgorithm):
             # last update waits for the next learn() call's first decision
             if self.verbose >= 1:
                 print(f"CORE: no final decision, its pairs would take about {expected} env steps (cap {cap})")
-            pairs.quota = self.gate_profile.n_seeds
             return
         self._candidate_gain = (self._candidate_gain if self._candidate is not None else 0.0) + (
             self._gain_since_candidate
@@ -949,6 +947,7 @@ class CORE(RiskAwareOnPolicyAlgorithm):
         self._gain_since_candidate = 0.0
         self._candidate = working
         pairs.restart()
+        pairs.quota = self._final_quota()  # this decision's alone: restored below
         vec_normalize = self.get_vec_normalize_env()
         was_training = vec_normalize.training if vec_normalize is not None else False
         if vec_normalize is not None:
