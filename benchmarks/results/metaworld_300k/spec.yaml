@@ -1,0 +1,29 @@
+suite: metaworld-subset
+methods:
+- core
+- core_no_gate
+- core_separate_gate
+- ppo_cvar
+- trpo_u
+- ppo
+- recurrent_ppo
+seeds:
+- 0
+- 1
+- 2
+- 3
+- 4
+budget: 300000
+tasks:
+- sb3_core/MetaWorld-reach-v3-Shift-v0
+- sb3_core/MetaWorld-button-press-v3-Shift-v0
+- sb3_core/MetaWorld-faucet-open-v3-Shift-v0
+presets:
+- nominal
+- moderate
+- severe
+eval_seeds: 10
+hyperparams: null
+overrides: {}
+checkpoint_every: 10
+name: metaworld-300k
