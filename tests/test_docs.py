@@ -2,27 +2,17 @@
 
 from __future__ import annotations
 
-import importlib.util
 import re
 from pathlib import Path
-from types import ModuleType
 
 import pytest
+from benchmark_scripts import load_benchmark
 
 REPO = Path(__file__).resolve().parent.parent
 DOC_FILES = [REPO / "README.md", *sorted((REPO / "docs").glob("*.md"))]
 
 
-def _load_results_doc() -> ModuleType:
-    # benchmarks/ is a folder of scripts, not a package: load the generator from its file
-    spec = importlib.util.spec_from_file_location("results_doc", REPO / "benchmarks" / "results_doc.py")
-    assert spec is not None and spec.loader is not None
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    return module
-
-
-results_doc = _load_results_doc()
+results_doc = load_benchmark("results_doc")
 
 
 # ------------------------------------------------------------------------------------------- docs/results.md

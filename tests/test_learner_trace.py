@@ -1,25 +1,14 @@
 """benchmarks/learner_trace.py: SB3's split CSV rows joined per iteration, and traces compared over equal bins."""
 
-import importlib.util
 import pathlib
-import sys
 
 import pytest
-
-REPO = pathlib.Path(__file__).resolve().parents[1]
+from benchmark_scripts import load_benchmark
 
 
 @pytest.fixture(scope="module")
 def learner_trace():
-    # benchmarks/ is a folder of scripts, not a package: its scripts import one another by module name
-    sys.path.insert(0, str(REPO / "benchmarks"))
-    try:
-        spec = importlib.util.spec_from_file_location("learner_trace", REPO / "benchmarks" / "learner_trace.py")
-        module = importlib.util.module_from_spec(spec)
-        spec.loader.exec_module(module)
-    finally:
-        sys.path.remove(str(REPO / "benchmarks"))
-    return module
+    return load_benchmark("learner_trace")
 
 
 def _write_trace(folder: pathlib.Path, rows: list[tuple[int, float, float]]) -> None:

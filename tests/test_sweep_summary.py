@@ -1,20 +1,14 @@
 """benchmarks/sweep_summary.py: the per-seed table and the binned training curves of a results folder."""
 
-import importlib.util
 import json
-import pathlib
 
 import pytest
-
-REPO = pathlib.Path(__file__).resolve().parents[1]
+from benchmark_scripts import load_benchmark
 
 
 @pytest.fixture(scope="module")
 def sweep_summary():
-    spec = importlib.util.spec_from_file_location("sweep_summary", REPO / "benchmarks" / "sweep_summary.py")
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    return module
+    return load_benchmark("sweep_summary")
 
 
 def _run(method: str, seed: int, mean_return: float, steps: list[int], returns: list[float]) -> dict:

@@ -1,26 +1,19 @@
 """benchmarks/tune.py: one budget for every study, resume after a kill, and zoo files the zoo reads back."""
 
-import importlib.util
 import pathlib
-import sys
 
 import optuna
 import pytest
 import yaml
+from benchmark_scripts import load_benchmark
 from optuna.trial import TrialState
 
-REPO = pathlib.Path(__file__).resolve().parents[1]
 LANE = "sb3_core/PendulumNoVel-Shift-v0"
 
 
 @pytest.fixture(scope="module")
 def tune():
-    # benchmarks/ is a folder of scripts, not a package: load the script from its file
-    spec = importlib.util.spec_from_file_location("tune", REPO / "benchmarks" / "tune.py")
-    module = importlib.util.module_from_spec(spec)
-    sys.modules["tune"] = module  # its dataclass resolves annotations through the module
-    spec.loader.exec_module(module)
-    return module
+    return load_benchmark("tune")
 
 
 def _new_study(tune, out: pathlib.Path, algo: str = "core") -> optuna.Study:

@@ -1,20 +1,12 @@
 """benchmarks/update_profile.py sorts profiler operators into the kinds its table reports."""
 
-import importlib.util
-import pathlib
-
 import pytest
-
-REPO = pathlib.Path(__file__).resolve().parents[1]
+from benchmark_scripts import load_benchmark
 
 
 @pytest.fixture(scope="module")
 def update_profile():
-    # benchmarks/ is a folder of scripts, not a package: load the script from its file
-    spec = importlib.util.spec_from_file_location("update_profile", REPO / "benchmarks" / "update_profile.py")
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    return module
+    return load_benchmark("update_profile")
 
 
 @pytest.mark.parametrize(
