@@ -197,3 +197,80 @@ def test_success_metric_and_cli_errors(results: Path, tmp_path: Path, capsys: py
     assert "no finite success score" in md
     assert main([str(tmp_path / "nothing")]) == 2
     assert "no runs/" in capsys.readouterr().err
+
+
+def test_verdict_and_calibration_sections(report: Path, results: Path) -> None:
+    md = report.read_text()
+    assert md.index("## Verdict") < md.index("## Task PendulumNoVel")
+    # CORE against PPO-CVaR on task A: means -115.0 and -119.5, worst -130 / -140, CVaR_40 -125 / -129
+    row = "| PendulumNoVel | PPO-CVaR | 4 | -115.0 / -130.0 / -125.0 | -119.5 / -140.0 / -129.0 | +4.5 ("
+    assert row in md
+    assert "| +10.0 | +4.0 | yes |" in md.split(row, 1)[1].split("\n", 1)[0]
+    assert "- Against PPO-CVaR: the claim holds on" in md
+    # calibration: the CORE logs of each task, split by run; the constants are calibrate()'s on the same logs
+    from sb3_core.evidence.calibrate import calibrate
+
+    paths = sorted((results / "runs").glob("PendulumNoVel__core__seed*.gate.jsonl"))
+    kw = calibrate(paths)["gate_kwargs"]
+    assert "## Calibration of c_u and c_0" in md
+    assert f"| PendulumNoVel | 40 / 40 | {kw['c_u']:.4g} | {kw['c_0']:.4g} |" in md
+    assert "## Gate audit" in md and "--gate-audit DIR" in md
+
+
+def _gate_log(path: Path, decisions: list[str], final: str | None, no_evidence_at: int | None = None) -> None:
+    from test_calibrate import gate_record
+
+    rows = []
+    for k, decision in enumerate(decisions):
+        row = gate_record(k, 1.0, 0.5, 0.1, 0.1)
+        row["decision"], row["reason"] = decision, "no_evidence" if k == no_evidence_at else "gate"
+        rows.append(row)
+    if final is not None:
+        rows.append({**gate_record(len(decisions), 1.0, 0.5, 0.1, 0.1), "decision": final, "final": True})
+    path.write_text("".join(json.dumps(r) + "\n" for r in rows), encoding="utf-8")
+
+
+def test_gate_decisions_section_and_gate_audit(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    root = tmp_path / "res"
+    for seed, score in enumerate((-100.0, -110.0)):
+        write_run(root, "Pend", "core", seed, score)
+        write_run(root, "Pend", "ppo_cvar", seed, score - 5.0)
+    _gate_log(
+        root / "runs" / "Pend__core__seed0.gate.jsonl",
+        ["promote", "rollback", "rollback", "monitor", "promote"],
+        "promote",
+    )
+    _gate_log(
+        root / "runs" / "Pend__core__seed1.gate.jsonl",
+        ["rollback", "rollback", "rollback", "promote", "monitor"],
+        None,
+        4,
+    )
+    audit = tmp_path / "audit"
+    audit.mkdir()
+    (audit / "summary.md").write_text("| lane | false promote |\n|---|---|\n| Pend | 0.10 |\n", encoding="utf-8")
+    assert main([str(root), "--out", str(tmp_path / "rep"), "--reps", "50", "--gate-audit", str(audit)]) == 0
+    md = (tmp_path / "rep" / "report.md").read_text()
+    # 10 decisions: promote 3 (30%), monitor 2 (20%), rollback 5 (50%); one without evidence; the longest streak 3;
+    # the gate's share 24176 / 50176 = 48.2%; one final decision, a promotion
+    assert "| CORE | 2 | 5.0 | 30% / 20% / 50% | 1 | 3 | 48.2% | 1 of 1 promoted |" in md
+    assert "| 0 | -100.0 | 5 | 2 / 1 / 2 | 2 | 48.2% | promote |" in md
+    assert "| 1 | -110.0 | 5 | 1 / 1 / 3 | 3 | 48.2% | none |" in md
+    # two runs of 5 decisions: too few to calibrate, said in the table rather than raised
+    assert "| Pend | n/a | n/a | n/a | n/a | n/a | not fitted: too few usable gate decisions" in md
+    assert "| Pend | 0.10 |" in md
+    assert main([str(root), "--out", str(tmp_path / "rep2"), "--gate-audit", str(tmp_path / "none")]) == 2
+    assert "no gate audit summary" in capsys.readouterr().err
+
+
+def test_learning_curve_band_is_the_t_interval_of_the_mean() -> None:
+    from sb3_core.evidence.figures import _mean_ci_on_grid
+
+    # two seeds, 0..10 and 2..12 over the same steps: mean 1 + x, sd sqrt(2), half-width t_{0.975,1} sqrt(2)/sqrt(2)
+    grid, mean, half, n = _mean_ci_on_grid([([0, 10], [0.0, 10.0]), ([0, 10], [2.0, 12.0])])
+    assert n == 2 and grid[0] == 0.0 and grid[-1] == 10.0
+    assert mean[0] == pytest.approx(1.0) and mean[-1] == pytest.approx(11.0)
+    assert half == pytest.approx(np.full(100, scipy_stats.t.ppf(0.975, 1)))
+    # one seed: no band
+    _, _, half_one, n_one = _mean_ci_on_grid([([0, 10], [0.0, 10.0])])
+    assert n_one == 1 and not half_one.any()

@@ -40,6 +40,7 @@ __all__ = [
 METHOD_ORDER: tuple[str, ...] = (
     "core",
     "core_no_gate",
+    "core_separate_gate",
     "core_no_robust",
     "core_no_history",
     "core_no_history_no_gate",
@@ -51,6 +52,7 @@ METHOD_ORDER: tuple[str, ...] = (
 METHOD_LABELS: dict[str, str] = {
     "core": "CORE",
     "core_no_gate": "CORE, no gate",
+    "core_separate_gate": "CORE, separate gate",
     "core_no_robust": "CORE, no robust",
     "core_no_history": "CORE, no history",
     "core_no_history_no_gate": "CORE, no history + no gate",
@@ -62,6 +64,7 @@ METHOD_LABELS: dict[str, str] = {
 _PALETTE = (
     "#1f77b4",  # core
     "#17becf",  # core_no_gate
+    "#393b79",  # core_separate_gate
     "#9467bd",  # core_no_robust
     "#8c564b",  # core_no_history
     "#e377c2",  # core_no_history_no_gate
@@ -70,7 +73,6 @@ _PALETTE = (
     "#2ca02c",  # recurrent_ppo
     "#7f7f7f",  # ppo
     "#bcbd22",
-    "#393b79",
     "#637939",
     "#843c39",
     "#7b4173",
@@ -217,7 +219,13 @@ def scenario_matrix(
     return _save(fig, path)
 
 
-def _mean_std_on_grid(curves: Sequence[tuple[ArrayLike, ArrayLike]]) -> tuple[np.ndarray, np.ndarray, np.ndarray, int]:
+def _mean_ci_on_grid(
+    curves: Sequence[tuple[ArrayLike, ArrayLike]], confidence: float = 0.95
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, int]:
+    """The seeds' curves on a common grid: ``(grid, mean, half-width of the t-interval of the mean, n seeds)``.
+
+    The half-width is ``t_{(1+c)/2, n-1} sd(ddof=1) / sqrt(n)`` at each grid point (zero for one seed).
+    """
     cleaned = []
     for ts, vs in curves:
         t = np.asarray(ts, dtype=np.float64).ravel()
@@ -238,7 +246,13 @@ def _mean_std_on_grid(curves: Sequence[tuple[ArrayLike, ArrayLike]]) -> tuple[np
         return t, v, np.zeros_like(v), 1
     grid = np.linspace(lo, hi, 100)
     stack = np.stack([np.interp(grid, t, v) for t, v in cleaned])
-    return grid, stack.mean(axis=0), stack.std(axis=0), len(cleaned)
+    n = len(cleaned)
+    if n < 2:
+        return grid, stack[0], np.zeros_like(grid), 1
+    from scipy import stats as scipy_stats
+
+    half = float(scipy_stats.t.ppf(0.5 + confidence / 2.0, n - 1)) * stack.std(axis=0, ddof=1) / math.sqrt(n)
+    return grid, stack.mean(axis=0), half, n
 
 
 def learning_curves(
@@ -247,7 +261,8 @@ def learning_curves(
     title: str,
     ylabel: str = "training episode return",
 ) -> Path:
-    """Mean +- std over seeds of each method's training curve against environment steps.
+    """Mean over seeds of each method's training curve against environment steps, with a 95% CI band (Student-t
+    interval of the mean over seeds).
 
     ``curves[method]`` lists one ``(timesteps, values)`` pair per seed; the seeds are interpolated onto a
     common grid over the range all of them cover.
@@ -255,15 +270,15 @@ def learning_curves(
     fig, axes = _figure(7.0, 4.4)
     ax = axes[0, 0]
     for method in sort_methods(list(curves)):
-        grid, mean, std, n = _mean_std_on_grid(curves[method])
+        grid, mean, half, n = _mean_ci_on_grid(curves[method])
         if n == 0:
             continue
         color = method_color(method)
         ax.plot(grid, mean, color=color, label=f"{method_label(method)} (n={n})", linewidth=1.6)
-        ax.fill_between(grid, mean - std, mean + std, color=color, alpha=0.18, linewidth=0)
+        ax.fill_between(grid, mean - half, mean + half, color=color, alpha=0.18, linewidth=0)
     ax.set_xlabel("environment steps")
     ax.set_ylabel(ylabel)
-    ax.set_title(f"{title}\n(mean +- std over seeds)")
+    ax.set_title(f"{title}\n(mean over seeds, 95% CI band)")
     ax.grid(True, alpha=0.3)
     ax.legend(fontsize=8, loc="best")
     return _save(fig, path)

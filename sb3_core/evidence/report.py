@@ -1,12 +1,14 @@
 """The evidence report of a results folder: ``report.md`` plus PNG figures.
 
 ``python -m sb3_core.evidence report RESULTS_DIR [--out DIR] [--metric return|success] [--reference core]
-[--lam 0.95]`` reads ``RESULTS_DIR/runs/*.json`` (written by the sweep runner, schema 1) and writes
-``<out>/report.md`` (default ``RESULTS_DIR/report/``) with, per task: the per-method summary over seeds
-(Table III's shape), the paired comparisons of the reference against every other method (Table IV's shape,
-Holm-adjusted over the whole report's family), the scenario matrix, the ablations and their interaction
-residual; then the aggregate over tasks (rliable), the budget-parity audit, the failed runs, and the versions
-and configuration of the runs.
+[--lam 0.95] [--gate-audit DIR]`` reads ``RESULTS_DIR/runs/*.json`` (written by the sweep runner, schema 1) and writes
+``<out>/report.md`` (default ``RESULTS_DIR/report/``) with the verdict (the paper's claim of the reference
+against PPO-CVaR, the no-gate ablation and the separate gate, per task), then per task: the per-method summary
+over seeds (Table III's shape), the paired comparisons of the reference against every other method (Table IV's
+shape, Holm-adjusted over the whole report's family), the gate's decisions from the gate logs, the scenario
+matrix, the ablations and their interaction residual; then the aggregate over tasks (rliable), the
+budget-parity audit, the calibration of c_u and c_0 per task, the gate audit (``--gate-audit DIR``), the failed
+runs, and the versions and configuration of the runs.
 
 A per-seed score is one run's ``mean_return`` (metric ``"return"``) or ``success_rate`` (``"success"``): the
 mean over the held-out evaluation episodes of the primary shift preset. Runs are paired across methods by
@@ -31,6 +33,7 @@ import numpy as np
 
 from sb3_core.common.files import atomic_write_text
 from sb3_core.evidence import figures
+from sb3_core.evidence.calibrate import CalibrationError, calibrate
 from sb3_core.evidence.figures import method_label, sort_methods
 from sb3_core.evidence.stats import (
     CVAR_ALPHA,
@@ -46,12 +49,15 @@ from sb3_core.evidence.stats import (
     performance_profile,
     summary,
 )
+from sb3_core.evidence.verdict import check_claim, gate_log_stats
 
 __all__ = ["METRICS", "RunSet", "load_runs", "main", "run_score", "write_report"]
 
 METRICS = ("return", "success")
 ABLATIONS = ("core_no_gate", "core_no_robust", "core_no_history", "core_no_history_no_gate")
 SIGNIFICANCE = 0.05
+#: The verdict's baselines: the paper's claim (PPO-CVaR), then the gate's floor (no gate, the separate gate).
+VERDICT_BASELINES = ("ppo_cvar", "core_no_gate", "core_separate_gate")
 _REQUIRED = ("run_id", "status", "task", "method", "seed")
 
 
@@ -314,6 +320,219 @@ def _reference_comparisons(
     holm = holm_adjust([c.p_value for _, _, c in comparisons]) if comparisons else np.array([])
     holm_of = {(t.key, m): float(p) for (t, m, _), p in zip(comparisons, holm, strict=True)}
     return comparisons, holm_of
+
+
+def _verdict_section(
+    tasks: Sequence[_Task],
+    comparisons: Sequence[tuple[_Task, str, PairedComparison]],
+    holm_of: Mapping[tuple[str, str], float],
+    reference: str,
+) -> list[str]:
+    """The verdict table of the suite: the paper's claim of the reference against each baseline, per task."""
+    md = [
+        "## Verdict",
+        "",
+        f"Does {method_label(reference)} raise the worst seed and CVaR_40 at equal env steps without lowering the "
+        "mean? Per task and baseline, on the seeds both have. A lower mean counts when its Holm-adjusted p is "
+        f"below {SIGNIFICANCE}; ties do not raise a tail. 'k of n' seeds: the pair has k of the n seeds the task "
+        "has in this folder (an incomplete seed set).",
+        "",
+    ]
+    found = {(t.key, m): c for t, m, c in comparisons}
+    rows, plain = [], []
+    for baseline in VERDICT_BASELINES:
+        held = checked = 0
+        for task in tasks:
+            cmp = found.get((task.key, baseline))
+            if cmp is None:
+                continue
+            check = check_claim(cmp, holm_of[(task.key, baseline)], SIGNIFICANCE)
+            held, checked = held + check.holds, checked + 1
+            a, b = (summary(x) for x in _paired(task, reference, baseline))
+            dec = _decimals([a.mean, b.mean, a.worst, b.worst])
+            n_seeds = len(set().union(*(set(s) for s in task.scores.values())))
+            rows.append(
+                [
+                    task.name,
+                    method_label(baseline),
+                    f"{cmp.n}" if cmp.n == n_seeds else f"{cmp.n} of {n_seeds}",
+                    " / ".join(_fmt(v, digits=dec) for v in (a.mean, a.worst, a.cvar)),
+                    " / ".join(_fmt(v, digits=dec) for v in (b.mean, b.worst, b.cvar)),
+                    f"{_fmt(cmp.delta_mean, True, dec)} ({_fmt_p(check.p_holm)})",
+                    _fmt(cmp.delta_worst, True, dec),
+                    _fmt(cmp.delta_cvar, True, dec),
+                    check.reading(),
+                ]
+            )
+        if checked:
+            plain.append(f"- Against {method_label(baseline)}: the claim holds on {held} of {checked} task(s).")
+    if not rows:
+        md += [f"No verdict: `{reference}` and none of {', '.join(VERDICT_BASELINES)} share a task here.", ""]
+        return md
+    md += _table(
+        [
+            "task",
+            "against",
+            "paired seeds",
+            f"{method_label(reference)} mean / worst / CVaR_40",
+            "baseline mean / worst / CVaR_40",
+            "Delta mean (Holm p)",
+            "Delta worst",
+            "Delta CVaR_40",
+            "claim holds",
+        ],
+        rows,
+    )
+    md += ["", *plain, ""]
+    return md
+
+
+def _gate_section(task: _Task, root: Path, reference: str) -> list[str]:
+    """What the gate did in each gated method's runs of a task, and per seed of the reference."""
+    per_method: dict[str, list[tuple[int, dict[str, Any], Any]]] = {}
+    for method in sort_methods(list(task.runs)):
+        for seed in sorted(task.runs[method]):
+            run = task.runs[method][seed]
+            records = _gate_log_records(root, run)
+            if records:
+                per_method.setdefault(method, []).append((seed, run, gate_log_stats(records)))
+    if not per_method:
+        return []
+    md = [
+        "### Gate decisions",
+        "",
+        "From the runs' gate logs: training decisions (the final decision of `learn()` apart), how they split, "
+        "decisions without evidence, the longest streak of rollbacks, the gate's share of the run's env steps "
+        "and the final decision.",
+        "",
+    ]
+    rows = []
+    for method, entries in per_method.items():
+        stats = [st for _, _, st in entries]
+        n = sum(st.decisions for st in stats)
+        finals = [st.final_decision for st in stats if st.final_decision is not None]
+        rows.append(
+            [
+                method_label(method),
+                str(len(entries)),
+                f"{n / len(entries):.1f}",
+                " / ".join(_percent(sum(getattr(st, k) for st in stats), n) for k in _SPLIT),
+                str(sum(st.no_evidence for st in stats)),
+                str(max(st.longest_rollback_streak for st in stats)),
+                _percent_mean([_gate_share(run) for _, run, _ in entries]),
+                f"{finals.count('promote')} of {len(finals)} promoted" if finals else "none",
+            ]
+        )
+    md += _table(
+        [
+            "method",
+            "runs",
+            "decisions per run",
+            "promote / monitor / rollback",
+            "no evidence",
+            "longest rollback streak",
+            "gate share",
+            "final decision",
+        ],
+        rows,
+    )
+    md.append("")
+    if reference in per_method:
+        dec = _decimals(list(task.scores.get(reference, {}).values()))
+        md += [f"Per seed of {method_label(reference)}:", ""]
+        md += _table(
+            [
+                "seed",
+                "score",
+                "decisions",
+                "promote / monitor / rollback",
+                "longest rollback streak",
+                "gate share",
+                "final decision",
+            ],
+            [
+                [
+                    str(seed),
+                    _fmt(task.scores.get(reference, {}).get(seed), digits=dec),
+                    str(st.decisions),
+                    " / ".join(str(getattr(st, k)) for k in _SPLIT),
+                    str(st.longest_rollback_streak),
+                    _percent_mean([_gate_share(run)]),
+                    st.final_decision or "none",
+                ]
+                for seed, run, st in per_method[reference]
+            ],
+        )
+        md.append("")
+    return md
+
+
+_SPLIT = ("promotions", "monitors", "rollbacks")
+
+
+def _percent(count: int, total: int) -> str:
+    return f"{100 * count / total:.0f}%" if total else "n/a"
+
+
+def _percent_mean(values: Sequence[float]) -> str:
+    finite = [v for v in values if math.isfinite(v)]
+    return f"{100 * float(np.mean(finite)):.1f}%" if finite else "n/a"
+
+
+def _gate_share(run: Mapping[str, Any]) -> float:
+    """Env steps spent only on the gate over the run's total env steps."""
+    steps = run.get("env_steps") or {}
+    total, gate = steps.get("total"), steps.get("gate")
+    return float(gate) / float(total) if total and gate is not None else math.nan
+
+
+def _calibration_section(tasks: Sequence[_Task], root: Path, reference: str) -> list[str]:
+    """c_u and c_0 fitted per task on the reference's gate logs (score units of that task)."""
+    md = [
+        "## Calibration of c_u and c_0",
+        "",
+        "Fitted per task on the gate logs of "
+        f"{method_label(reference)} (`python -m sb3_core.evidence calibrate`): the gain error "
+        "|base_score - surrogate_gain| against c_u (U* + U) + 2 c_0 at 95% coverage, fit and holdout split by run. "
+        "Both sides are in the task's score units (paired return difference over score_scale), so c_0 is in those "
+        "units and c_u in those units per unit of U; constants of different tasks are not comparable.",
+        "",
+    ]
+    rows = []
+    for task in tasks:
+        paths = [
+            root / str(run["gate_log"])
+            for run in task.runs.get(reference, {}).values()
+            if run.get("gate_log") and (root / str(run["gate_log"])).is_file()
+        ]
+        if not paths:
+            continue
+        try:
+            result = calibrate(paths)
+        except CalibrationError as exc:
+            rows.append([task.name, "n/a", "n/a", "n/a", "n/a", "n/a", f"not fitted: {exc}"])
+            continue
+        fit, hold = result["fit"], result["fit"]["holdout"]
+        kw = result["gate_kwargs"]
+        rows.append(
+            [
+                task.name,
+                f"{fit['n_fit']} / {fit['n_holdout']}",
+                f"{kw['c_u']:.4g}",
+                f"{kw['c_0']:.4g}",
+                f"{hold['coverage']:.2f}",
+                f"{hold['mae']:.4g}",
+                f"logged decisions reproduced {fit['logged_agreement']:.2f}; at most "
+                f"{fit['perturbation']['max_changed_fraction']:.2f} change for c x 0.5-1.5",
+            ]
+        )
+    if not rows:
+        return []
+    md += _table(
+        ["task", "decisions (fit / holdout)", "c_u", "c_0", "holdout coverage", "holdout MAE", "decisions"], rows
+    )
+    md.append("")
+    return md
 
 
 def _summary_section(summaries: Mapping[str, Summary], dec: int, unit: str) -> list[str]:
@@ -593,6 +812,7 @@ def _task_section(
     matrix, presets = _scenario(task, metric)
     md += _summary_section(summaries, dec, unit)
     md += _paired_section(task_comparisons, reference, lam, dec)
+    md += _gate_section(task, root, reference)
     md += _ablation_section(task, summaries, dec)
     md += _scenario_section(matrix, presets, dec, unit)
     md += _task_figures(
@@ -732,6 +952,21 @@ def _budget_section(runs: Sequence[Mapping[str, Any]], tasks: Sequence[_Task], t
     return md
 
 
+def _gate_audit_section(folder: str | os.PathLike[str] | None) -> list[str]:
+    """The gate audit's summary (``benchmarks/gate_audit.py``), when a folder of it is given."""
+    md = ["## Gate audit", ""]
+    if folder is None:
+        return md + [
+            "Not included: pass `--gate-audit DIR`, a folder written by `benchmarks/gate_audit.py` (the deployed "
+            "decisions re-judged on 64 or more fresh matched seeds).",
+            "",
+        ]
+    path = Path(folder) / "summary.md"
+    if not path.is_file():
+        raise FileNotFoundError(f"{path}: no gate audit summary (run benchmarks/gate_audit.py --out {folder})")
+    return md + [f"From `{path}`:", "", path.read_text(encoding="utf-8").strip(), ""]
+
+
 def _failed_section(runset: RunSet) -> list[str]:
     """The failed runs with their error, then the unreadable run files."""
     md = ["## Failed runs", ""]
@@ -803,6 +1038,7 @@ def write_report(
     reps: int = 2000,
     seed: int = 0,
     budget_tolerance: float = 0.05,
+    gate_audit: str | os.PathLike[str] | None = None,
 ) -> Path:
     """Write ``<out_dir>/report.md`` and its PNG figures for the runs of ``results_dir``; return the path.
 
@@ -815,6 +1051,7 @@ def write_report(
         reps: bootstrap replicates of the aggregate intervals and the performance profile.
         seed: seed of those bootstraps.
         budget_tolerance: the budget-parity audit's PASS threshold on the relative step spread.
+        gate_audit: a folder written by ``benchmarks/gate_audit.py``; its ``summary.md`` goes into the report.
     """
     if metric not in METRICS:
         raise ValueError(f"metric must be one of {METRICS}, got {metric!r}")
@@ -825,10 +1062,13 @@ def write_report(
     tasks, score_notes = _tasks(runset.ok, metric)
     md = _header_lines(root, runset, tasks, score_notes, metric, reference, lam)
     comparisons, holm_of = _reference_comparisons(tasks, reference, lam)
+    md += _verdict_section(tasks, comparisons, holm_of, reference)
     for task in tasks:
         md += _task_section(task, root, out, comparisons, holm_of, metric, reference, lam)
     md += _aggregate_section(tasks, out, metric, reps, seed)
     md += _budget_section(runset.ok, tasks, budget_tolerance)
+    md += _calibration_section(tasks, root, reference)
+    md += _gate_audit_section(gate_audit)
     md += _failed_section(runset)
     md += _versions_section(runset)
     return _write_atomically(out / "report.md", md)
@@ -836,7 +1076,7 @@ def write_report(
 
 def main(argv: Sequence[str] | None = None) -> int:
     """``python -m sb3_core.evidence report RESULTS_DIR [--out DIR] [--metric return|success] [--reference core]
-    [--lam 0.95]``."""
+    [--lam 0.95] [--gate-audit DIR]``."""
     parser = argparse.ArgumentParser(
         prog="python -m sb3_core.evidence report",
         description="Write report.md and figures (PNG) for a results folder of the sweep runner.",
@@ -850,6 +1090,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     )
     parser.add_argument("--reps", type=int, default=2000, help="bootstrap replicates (default 2000)")
     parser.add_argument("--seed", type=int, default=0, help="bootstrap seed (default 0)")
+    parser.add_argument(
+        "--gate-audit", default=None, help="a folder of benchmarks/gate_audit.py whose summary.md to include"
+    )
     args = parser.parse_args(argv)
     try:
         path = write_report(
@@ -860,6 +1103,7 @@ def main(argv: Sequence[str] | None = None) -> int:
             lam=args.lam,
             reps=args.reps,
             seed=args.seed,
+            gate_audit=args.gate_audit,
         )
     except FileNotFoundError as exc:
         print(f"report: error: {exc}", file=sys.stderr)
