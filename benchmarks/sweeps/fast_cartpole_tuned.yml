@@ -3,7 +3,7 @@
 # env steps (gate steps included), scored on 20 held-out matched seeds under the five presets. Needs the lane's
 # tuned entries in hyperparams/tuned/ (python benchmarks/tune.py write --to hyperparams/tuned once the lane's three
 # studies are complete); without them the sweep stops before running anything. fast_cartpole_lane_settings.yml
-# runs CORE and its no-gate ablation at the hand-set lane settings beside it.
+# runs CORE, its no-gate ablation, PPO-CVaR, TRPO-U and RecurrentPPO at the hand-set lane settings beside it.
 #   python -m sb3_core.evidence sweep benchmarks/sweeps/fast_cartpole_tuned.yml --out benchmarks/results/fast_cartpole_tuned --workers 2
 suite: fast-cartpole
 name: fast-cartpole-tuned
