@@ -38,3 +38,38 @@ sb3_core/PendulumNoVel-Shift-v0:
   rollback_mode: keep
   train_on_incumbent: true
   blend_coef: 0.48415090111044173
+sb3_core/CartPoleNoVel-Shift-v0:
+  n_timesteps: 100000.0
+  policy: MlpLstmPolicy
+  normalize: true
+  n_envs: 8
+  n_steps: 64
+  batch_size: 64
+  gamma: 0.9987978751205191
+  gae_lambda: 0.930346790635502
+  learning_rate: 0.0009664263542176251
+  n_epochs: 5
+  clip_range: 0.3
+  ent_coef: 0.0
+  target_kl: 0.08849916414758512
+  chunk_len: 16
+  cvar_alpha: 0.7711441623748597
+  cvar_lambda: 1.4200980947088768
+  uncertainty_coef: 0.1196809975157107
+  gate_mode: paired
+  gate_profile: default
+  gate_kwargs:
+    n_seeds: 8
+    threshold_rule: anchored
+    z_green: 0.9891259205299818
+    z_yellow: 1.6514116529967013
+  gate_final_decision: true
+  gate_pairing: replay
+  policy_kwargs: dict(net_arch=dict(pi=[256, 256], vf=[256, 256]), activation_fn=nn.Tanh,
+    lstm_hidden_size=128, n_ensemble=3)
+  max_grad_norm: 1.92117185973649
+  gate_every: 1
+  gate_seed_refresh: promote
+  monitor_mode: keep
+  rollback_mode: restart
+  train_on_incumbent: false

@@ -22,3 +22,23 @@ sb3_core/PendulumNoVel-Shift-v0:
   policy_kwargs: dict(net_arch=dict(pi=[256, 256], vf=[256, 256]), activation_fn=nn.Tanh,
     lstm_hidden_size=32, n_ensemble=5)
   max_grad_norm: 1.3809378241141768
+sb3_core/CartPoleNoVel-Shift-v0:
+  n_timesteps: 100000.0
+  policy: MlpLstmPolicy
+  normalize: true
+  n_envs: 8
+  n_steps: 256
+  batch_size: 32
+  gamma: 0.9947158425876161
+  gae_lambda: 0.9797510904834279
+  learning_rate: 0.00033954641926887947
+  n_critic_updates: 16
+  cg_max_steps: 28
+  target_kl: 0.0054340513757048575
+  chunk_len: 32
+  uncertainty_coef: 0.015010195862693821
+  cvar_alpha: 0.8973271872648885
+  cvar_lambda: 0.8061939890460857
+  policy_kwargs: dict(net_arch=dict(pi=[256, 256], vf=[256, 256]), activation_fn=nn.ReLU,
+    lstm_hidden_size=64, n_ensemble=8)
+  max_grad_norm: 1.408575559002871
