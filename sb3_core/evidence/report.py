@@ -335,7 +335,8 @@ def _verdict_section(
         f"Does {method_label(reference)} raise the worst seed and CVaR_40 at equal env steps without lowering the "
         "mean? Per task and baseline, on the seeds both have. A lower mean counts when its Holm-adjusted p is "
         f"below {SIGNIFICANCE}; ties do not raise a tail. 'k of n' seeds: the pair has k of the n seeds the task "
-        "has in this folder (an incomplete seed set).",
+        "has in this folder (an incomplete seed set). Where the claim fails, each task's 'Gate decisions' table "
+        "shows what the gate did on every seed: its promotion rate, rollback streaks and share of the env steps.",
         "",
     ]
     found = {(t.key, m): c for t, m, c in comparisons}
