@@ -388,6 +388,10 @@ def _verdict_section(
     return md
 
 
+#: The GateLogStats counts of a decision split, in the tables' order.
+_SPLIT = ("promotions", "monitors", "rollbacks")
+
+
 def _gate_section(task: _Task, root: Path, reference: str) -> list[str]:
     """What the gate did in each gated method's runs of a task, and per seed of the reference."""
     per_method: dict[str, list[tuple[int, dict[str, Any], Any]]] = {}
@@ -466,9 +470,6 @@ def _gate_section(task: _Task, root: Path, reference: str) -> list[str]:
         )
         md.append("")
     return md
-
-
-_SPLIT = ("promotions", "monitors", "rollbacks")
 
 
 def _percent(count: int, total: int) -> str:
