@@ -88,6 +88,7 @@ from sb3_core.evidence.stats import (  # noqa: E402
     performance_profile,
     rliable_compat,
     summary,
+    t_half_width,
     t_interval,
 )
 
@@ -102,6 +103,16 @@ def test_summary_by_hand_and_ci_against_scipy() -> None:
     assert np.isnan(t_interval([1.0])[0]) and np.isnan(summary([1.0]).sd)
     with pytest.raises(ValueError):
         summary([])
+
+
+def test_t_half_width_by_hand() -> None:
+    # n = 4, sd = 2: t_{0.975, 3} = 3.182446 -> 3.182446 * 2 / sqrt(4) = 3.182446; elementwise over an array of sd
+    assert t_half_width(2.0, 4) == pytest.approx(3.182446, abs=1e-6)
+    assert t_half_width([0.0, 2.0, 4.0], 4) == pytest.approx([0.0, 3.182446, 6.364892], abs=1e-6)
+    with pytest.raises(ValueError, match="n >= 2"):
+        t_half_width(1.0, 1)
+    with pytest.raises(ValueError):
+        t_half_width(1.0, 4, confidence=1.0)
 
 
 def test_delta_j_lambda_by_hand() -> None:

@@ -19,7 +19,7 @@ from matplotlib.figure import Figure
 from matplotlib.patches import Rectangle
 from numpy.typing import ArrayLike
 
-from sb3_core.evidence.stats import Interval, PerformanceProfile, Summary
+from sb3_core.evidence.stats import Interval, PerformanceProfile, Summary, t_half_width
 
 __all__ = [
     "METHOD_LABELS",
@@ -249,10 +249,7 @@ def _mean_ci_on_grid(
     n = len(cleaned)
     if n < 2:
         return grid, stack[0], np.zeros_like(grid), 1
-    from scipy import stats as scipy_stats
-
-    half = float(scipy_stats.t.ppf(0.5 + confidence / 2.0, n - 1)) * stack.std(axis=0, ddof=1) / math.sqrt(n)
-    return grid, stack.mean(axis=0), half, n
+    return grid, stack.mean(axis=0), t_half_width(stack.std(axis=0, ddof=1), n, confidence), n
 
 
 def learning_curves(

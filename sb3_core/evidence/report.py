@@ -49,7 +49,7 @@ from sb3_core.evidence.stats import (
     performance_profile,
     summary,
 )
-from sb3_core.evidence.verdict import check_claim, gate_log_stats
+from sb3_core.evidence.verdict import GateLogStats, check_claim, gate_log_stats
 
 __all__ = ["METRICS", "RunSet", "load_runs", "main", "run_score", "write_report"]
 
@@ -253,12 +253,16 @@ def _scenario(task: _Task, metric: str) -> tuple[dict[str, dict[str, float]], li
     return matrix, known + [p for p in order if p not in known]
 
 
-def _gate_log_records(results_dir: Path, run: Mapping[str, Any]) -> list[dict[str, Any]] | None:
+def _gate_log_path(results_dir: Path, run: Mapping[str, Any]) -> Path | None:
+    """The run's gate log, when it names one and the file is there."""
     rel = run.get("gate_log")
-    if not rel:
-        return None
-    path = results_dir / str(rel)
-    if not path.is_file():
+    path = results_dir / str(rel) if rel else None
+    return path if path is not None and path.is_file() else None
+
+
+def _gate_log_records(results_dir: Path, run: Mapping[str, Any]) -> list[dict[str, Any]] | None:
+    path = _gate_log_path(results_dir, run)
+    if path is None:
         return None
     from sb3_core.common.callbacks import read_gate_log
 
@@ -394,7 +398,7 @@ _SPLIT = ("promotions", "monitors", "rollbacks")
 
 def _gate_section(task: _Task, root: Path, reference: str) -> list[str]:
     """What the gate did in each gated method's runs of a task, and per seed of the reference."""
-    per_method: dict[str, list[tuple[int, dict[str, Any], Any]]] = {}
+    per_method: dict[str, list[tuple[int, dict[str, Any], GateLogStats]]] = {}
     for method in sort_methods(list(task.runs)):
         for seed in sorted(task.runs[method]):
             run = task.runs[method][seed]
@@ -502,11 +506,7 @@ def _calibration_section(tasks: Sequence[_Task], root: Path, reference: str) -> 
     ]
     rows = []
     for task in tasks:
-        paths = [
-            root / str(run["gate_log"])
-            for run in task.runs.get(reference, {}).values()
-            if run.get("gate_log") and (root / str(run["gate_log"])).is_file()
-        ]
+        paths = [path for run in task.runs.get(reference, {}).values() if (path := _gate_log_path(root, run))]
         if not paths:
             continue
         try:

@@ -143,6 +143,21 @@ def _check_confidence(confidence: float) -> None:
         raise ValueError(f"confidence must be in (0, 1), got {confidence!r}")
 
 
+def t_half_width(sd: ArrayLike, n: int, confidence: float = 0.95) -> np.ndarray:
+    """Half-width of the Student-t interval of a mean of ``n >= 2`` scores: ``t_{(1+c)/2, n-1} * sd / sqrt(n)``,
+    with ``sd`` the sample standard deviation (ddof = 1); elementwise over an array of ``sd``.
+
+    Raises:
+        ValueError: ``n < 2``, ``confidence`` outside ``(0, 1)``.
+    """
+    from scipy import stats as scipy_stats
+
+    if n < 2:
+        raise ValueError(f"a t-interval needs n >= 2 scores, got {n}")
+    _check_confidence(confidence)
+    return float(scipy_stats.t.ppf(0.5 + confidence / 2.0, n - 1)) * np.asarray(sd, dtype=np.float64) / math.sqrt(n)
+
+
 def t_interval(scores: ArrayLike, confidence: float = 0.95) -> tuple[float, float]:
     """Student-t confidence interval of the mean: ``mean -/+ t_{(1+c)/2, n-1} * sd(ddof=1) / sqrt(n)``.
 
@@ -151,13 +166,11 @@ def t_interval(scores: ArrayLike, confidence: float = 0.95) -> tuple[float, floa
     Raises:
         ValueError: empty or non-finite scores, ``confidence`` outside ``(0, 1)``.
     """
-    from scipy import stats as scipy_stats
-
     x = _scores(scores)
     _check_confidence(confidence)
     if x.size < 2:
         return math.nan, math.nan
-    half = float(scipy_stats.t.ppf(0.5 + confidence / 2.0, x.size - 1)) * float(x.std(ddof=1)) / math.sqrt(x.size)
+    half = float(t_half_width(x.std(ddof=1), x.size, confidence))
     m = float(x.mean())
     return m - half, m + half
 
