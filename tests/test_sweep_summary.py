@@ -54,3 +54,23 @@ def test_summary_gives_the_worst_seed_and_cvar_and_renames_a_folders_method(swee
     assert row == (
         "| reach-v3 | block | 0, 1, 2, 3, 4 | 10, 20, 30, 40, 50 | 1.0, 1.0, 1.0, 1.0, 1.0 | 30 | 10 | 15 | 10% |"
     )
+
+
+def test_held_out_prefix_rescores_a_run_on_its_first_seeds(sweep_summary):
+    run = _run("core", 0, 2000.0, [1], [1.0])
+    run["run_id"] = "reach-v3__core__seed0"
+    run["eval"] = {
+        "primary_preset": "moderate",
+        "presets": {
+            "nominal": {"returns": [0.0, 0.0, 0.0], "successes": [False] * 3},
+            "moderate": {"returns": [4700.0, 1500.0, 4600.0], "successes": [True, False, True]},
+        },
+    }
+    scored = sweep_summary.on_held_out_prefix(run, 2)
+    # the first two moderate seeds: (4700 + 1500) / 2 and 1 success of 2; the run itself is unchanged
+    assert (scored["mean_return"], scored["success_rate"]) == (3100.0, 0.5)
+    assert run["mean_return"] == 2000.0
+    with pytest.raises(SystemExit, match="evaluated on 3 held-out seeds"):
+        sweep_summary.on_held_out_prefix(run, 4)
+    with pytest.raises(SystemExit, match="--held-out must be >= 1"):
+        sweep_summary.on_held_out_prefix(run, 0)
