@@ -12,8 +12,9 @@ the table has finished (a comparison on the same seeds), and the table is writte
         benchmarks/results/metaworld_gate_replay:core=core_replayed_pairs --complete \\
         --out benchmarks/results/metaworld_gate_replay/comparison.md
 
-``--held-out N`` scores every run on the first N seeds of its held-out matched set (the primary preset), so
-that a sweep evaluated on 30 seeds sits beside one evaluated on 10: the matched seeds are the same prefix.
+``--held-out N`` scores every run on the first N seeds of its held-out matched set, so that a sweep evaluated on
+30 seeds sits beside one evaluated on 10 (the matched seeds are the same prefix); ``--preset P`` scores it on
+another of its evaluation presets than the primary one.
 
 ``--curves STEPS`` writes the training curves instead: the mean return of the training episodes that ended in
 each bin of STEPS env steps, one column per run (a dash where a run has no episode in the bin):
@@ -56,12 +57,17 @@ def load_runs(source: str) -> list[dict[str, Any]]:
     return runs
 
 
-def on_held_out_prefix(run: dict[str, Any], n_seeds: int) -> dict[str, Any]:
-    """``run`` scored on the first ``n_seeds`` held-out matched seeds of its primary preset: ``mean_return`` and
-    ``success_rate`` are those seeds' mean return and success rate (a copy; ``run`` is left as it is)."""
-    if n_seeds < 1:
+def rescored(run: dict[str, Any], n_seeds: int | None = None, preset: str | None = None) -> dict[str, Any]:
+    """``run`` scored on the first ``n_seeds`` held-out matched seeds (None: all) of ``preset`` (None: its primary
+    preset): ``mean_return`` and ``success_rate`` are those episodes' (a copy; ``run`` is left as it is)."""
+    if n_seeds is not None and n_seeds < 1:
         raise SystemExit(f"--held-out must be >= 1 seed, got {n_seeds}")
-    episodes = run["eval"]["presets"][run["eval"]["primary_preset"]]
+    presets = run["eval"]["presets"]
+    preset = run["eval"]["primary_preset"] if preset is None else preset
+    if preset not in presets:
+        raise SystemExit(f"{run['run_id']}: --preset {preset!r}, but it was evaluated on {sorted(presets)}")
+    episodes = presets[preset]
+    n_seeds = len(episodes["returns"]) if n_seeds is None else n_seeds
     if len(episodes["returns"]) < n_seeds:
         raise SystemExit(
             f"{run['run_id']}: --held-out {n_seeds}, but it was evaluated on {len(episodes['returns'])} held-out seeds"
@@ -133,6 +139,7 @@ def main() -> None:
     parser.add_argument("--tasks", nargs="+", metavar="TASK", help="only these tasks (e.g. faucet-open-v3)")
     parser.add_argument("--seeds", nargs="+", type=int, metavar="SEED", help="only these training seeds")
     parser.add_argument("--held-out", type=int, metavar="N", help="score runs on their first N held-out seeds")
+    parser.add_argument("--preset", help="score runs on this evaluation preset (default: each run's primary one)")
     parser.add_argument("--curves", type=int, metavar="STEPS", help="write the training curves in bins of STEPS")
     parser.add_argument("--out", help="where to write the table (default: the one folder's summary.md)")
     args = parser.parse_args()
@@ -144,8 +151,8 @@ def main() -> None:
         for run in load_runs(source)
         if (args.tasks is None or run["task_name"] in args.tasks) and (args.seeds is None or run["seed"] in args.seeds)
     ]
-    if args.held_out is not None:
-        runs = [on_held_out_prefix(run, args.held_out) for run in runs]
+    if args.held_out is not None or args.preset is not None:
+        runs = [rescored(run, args.held_out, args.preset) for run in runs]
     table = curves(runs, args.curves) if args.curves is not None else summary(runs, complete=args.complete)
     print(table)
     out = args.out or os.path.join(args.folders[0].partition(":")[0], "summary.md")

@@ -56,7 +56,7 @@ def test_summary_gives_the_worst_seed_and_cvar_and_renames_a_folders_method(swee
     )
 
 
-def test_held_out_prefix_rescores_a_run_on_its_first_seeds(sweep_summary):
+def test_rescored_scores_a_run_on_its_first_held_out_seeds_or_another_preset(sweep_summary):
     run = _run("core", 0, 2000.0, [1], [1.0])
     run["run_id"] = "reach-v3__core__seed0"
     run["eval"] = {
@@ -66,11 +66,16 @@ def test_held_out_prefix_rescores_a_run_on_its_first_seeds(sweep_summary):
             "moderate": {"returns": [4700.0, 1500.0, 4600.0], "successes": [True, False, True]},
         },
     }
-    scored = sweep_summary.on_held_out_prefix(run, 2)
+    scored = sweep_summary.rescored(run, 2)
     # the first two moderate seeds: (4700 + 1500) / 2 and 1 success of 2; the run itself is unchanged
     assert (scored["mean_return"], scored["success_rate"]) == (3100.0, 0.5)
     assert run["mean_return"] == 2000.0
+    # all three moderate seeds: 10800 / 3, 2 of 3; nominal's: 0 and none
+    assert sweep_summary.rescored(run)["mean_return"] == pytest.approx(3600.0)
+    assert sweep_summary.rescored(run, preset="nominal")["success_rate"] == 0.0
     with pytest.raises(SystemExit, match="evaluated on 3 held-out seeds"):
-        sweep_summary.on_held_out_prefix(run, 4)
+        sweep_summary.rescored(run, 4)
     with pytest.raises(SystemExit, match="--held-out must be >= 1"):
-        sweep_summary.on_held_out_prefix(run, 0)
+        sweep_summary.rescored(run, 0)
+    with pytest.raises(SystemExit, match=r"evaluated on \['moderate', 'nominal'\]"):
+        sweep_summary.rescored(run, preset="severe")
