@@ -153,6 +153,26 @@ def test_resuming_into_another_sweeps_folder_is_refused(tmp_path):
         sweep.run_sweep(tiny_spec(methods=["ppo"], budget=1024), tmp_path, workers=1)
 
 
+def test_resuming_after_the_hyperparameter_file_changed_is_refused(tmp_path):
+    import shutil
+
+    from zoo_plugin.registration import hyperparams_dir
+
+    hyperparams = tmp_path / "hyperparams"
+    hyperparams.mkdir()
+    shutil.copy(os.path.join(hyperparams_dir(), "ppo.yml"), hyperparams / "ppo.yml")
+    spec = tiny_spec(methods=["ppo"], hyperparams=str(hyperparams))
+    out = tmp_path / "out"
+    sweep.run_sweep(spec, out, workers=1, stream=open(os.devnull, "w"))
+    entries = yaml.safe_load((hyperparams / "ppo.yml").read_text())
+    trained_with = entries[TASK]["learning_rate"]
+    entries[TASK]["learning_rate"] = "lin_3e-4"
+    (hyperparams / "ppo.yml").write_text(yaml.safe_dump(entries))
+    # The spec is the same, so only the runs' own records can tell the two settings apart
+    with pytest.raises(SpecError, match=rf"learning_rate: {trained_with!r} -> 'lin_3e-4'.*use another results folder"):
+        sweep.run_sweep(spec, out, workers=1, stream=open(os.devnull, "w"))
+
+
 def test_failed_run_is_recorded_with_its_traceback_and_the_sweep_goes_on(tmp_path):
     spec = tiny_spec(
         methods=["core", "ppo"], overrides={"core": {"gate_mode": "separate", "gate_env": "sb3_core/NoSuchEnv-v0"}}

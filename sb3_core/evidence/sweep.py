@@ -867,6 +867,7 @@ def run_sweep(
         if previous is None or (retry_failed and previous["status"] != "ok"):
             todo.append(run)
         else:
+            _check_same_config(run, previous, results_dir)
             skipped += 1
             if previous["status"] != "ok":
                 kept_failed.append(run.run_id)
@@ -903,6 +904,22 @@ def _check_same_spec(spec: SweepSpec, spec_path: str) -> None:
                 f"{spec_path}: this folder holds a sweep with {key}={old.get(key)!r}, the spec says "
                 f"{new.get(key)!r}; use another results folder"
             )
+
+
+def _check_same_config(run: RunSpec, previous: Mapping[str, Any], results_dir: str) -> None:
+    """A finished run is skipped only if the spec still gives it the hyperparameters it was trained with: an edited
+    hyperparameter file leaves the spec as it was, and resuming would mix the two settings in one table."""
+    if previous.get("status") != "ok" or previous.get("config") is None:
+        return
+    now = _json_safe(resolve_run(run).hyperparams)
+    before = previous["config"]
+    changed = sorted(key for key in set(now) | set(before) if now.get(key) != before.get(key))
+    if changed:
+        detail = ", ".join(f"{key}: {before.get(key)!r} -> {now.get(key)!r}" for key in changed)
+        raise SpecError(
+            f"{result_path(results_dir, run.run_id)} was trained with other hyperparameters than the spec gives it "
+            f"now ({detail}); use another results folder"
+        )
 
 
 def _record(report: SweepReport, progress: _Progress, record: dict[str, Any]) -> None:
