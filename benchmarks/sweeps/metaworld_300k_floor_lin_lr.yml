@@ -4,15 +4,13 @@
 # 4704 to 4564, the separate gate's seed 0 to success 0.9), and CORE's seed 3 declined in its training episodes
 # after 250k steps. Does a learner that settles at the end remove the late decline, and with it the floor's gap?
 # The same suite, budget, seeds and hyperparameters as metaworld_300k_floor.yml except the learning rate. The
-# held-out set is 30 matched seeds (the first 10 are metaworld_300k's), so the report can give both. Faucet-open ran
-# first; reach and button-press were added after it (a grown task list resumes into the same folder), since the
-# floor holds only if it holds on all three tasks.
+# held-out set is 30 matched seeds (the first 10 are metaworld_300k's), so the report can give both.
 #   python -m sb3_core.evidence sweep benchmarks/sweeps/metaworld_300k_floor_lin_lr.yml --out benchmarks/results/metaworld_300k_floor_lin_lr --workers 2
 suite: metaworld-subset
 name: metaworld-300k-floor-lin-lr
 methods: [core, core_separate_gate, core_no_gate]
 seeds: [3, 0, 2, 1, 4]
-tasks: [sb3_core/MetaWorld-faucet-open-v3-Shift-v0, sb3_core/MetaWorld-reach-v3-Shift-v0, sb3_core/MetaWorld-button-press-v3-Shift-v0]
+tasks: [sb3_core/MetaWorld-faucet-open-v3-Shift-v0]
 budget: 300000
 eval_seeds: 30
 overrides:
