@@ -133,6 +133,12 @@ def test_sweep_writes_one_complete_result_per_run_and_resumes(tmp_path, monkeypa
     assert sum(core["gate_counts"].values()) == len((out / core["gate_log"]).read_text().splitlines())
     ppo = json.loads((out / "runs" / "PendulumNoVel__ppo__seed0.json").read_text())
     assert ppo["env_steps"]["gate"] == 0 and ppo["gate_log"] is None and ppo["gate_counts"] is None
+    # The final policies are kept beside the results (their checkpoint folders are gone), and a kept policy,
+    # loaded with its normalisation statistics, scores the record's held-out returns again
+    assert core["model"] == "models/PendulumNoVel__core__seed0.zip" and (out / core["model"]).is_file()
+    assert ppo["model"] == "models/PendulumNoVel__ppo__seed0.zip"
+    assert not list((out / "checkpoints").glob("*/*"))
+    _assert_kept_model_scores_its_record(out, ppo)
     assert yaml.safe_load((out / "spec.yaml").read_text())["methods"] == ["core", "ppo"]
 
     # Same command again: nothing to do, finished files untouched
@@ -145,6 +151,31 @@ def test_sweep_writes_one_complete_result_per_run_and_resumes(tmp_path, monkeypa
     redo = sweep.run_sweep(spec, out, workers=1, stream=open(os.devnull, "w"))
     assert redo.ok == ["PendulumNoVel__ppo__seed0"]
     assert json.loads((out / "runs" / "PendulumNoVel__ppo__seed0.json").read_text())["eval"] == ppo["eval"]
+
+
+def _assert_kept_model_scores_its_record(out, record) -> None:
+    from stable_baselines3 import PPO
+    from stable_baselines3.common.env_util import make_vec_env
+    from stable_baselines3.common.vec_env import VecNormalize
+
+    from sb3_core import matched_evaluate
+
+    model = PPO.load(out / record["model"], device="cpu")
+    stats = out / "models" / f"{record['run_id']}.vecnormalize.pkl"
+    normalizer = None
+    if stats.is_file():
+        normalize = VecNormalize.load(str(stats), make_vec_env(TASK, n_envs=1))
+        normalize.training = False
+        normalizer = normalize.normalize_obs
+    (episodes,) = matched_evaluate(
+        model,
+        TASK,
+        record["eval"]["seeds"],
+        deterministic=True,
+        obs_normalizer=normalizer,
+        env_kwargs={"preset": "nominal"},
+    )
+    assert episodes.returns.tolist() == pytest.approx(record["eval"]["presets"]["nominal"]["returns"])
 
 
 def test_resuming_into_another_sweeps_folder_is_refused(tmp_path):

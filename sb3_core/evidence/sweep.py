@@ -50,6 +50,9 @@ if TYPE_CHECKING:
     from zoo_plugin import ResolvedEntry
 
 SCHEMA_VERSION = 1
+#: The final model in a run's checkpoint folder, moved to ``models/<run_id>.zip`` with its result
+FINAL_MODEL = "final_model.zip"
+FINAL_VECNORMALIZE = "final_vecnormalize.pkl"
 #: First held-out evaluation seed: far from the training seeds (0, 1, ...) and the gate's draws.
 EVAL_SEED_BASE = 1_000_000
 
@@ -542,6 +545,7 @@ def _new_record(run: RunSpec) -> dict[str, Any]:
         "success_rate": None,
         "curve": None,
         "gate_log": None,
+        "model": None,
         "resumed_from": None,
         "error": None,
         "warnings": None,
@@ -712,6 +716,12 @@ def _train_and_evaluate(run: RunSpec, record: dict[str, Any], gate_log_path: str
     if isinstance(model, CORE):
         record["gate_counts"] = dict(model.gate_counts)
         model.close_gate_envs()
+    if checkpoint_dir is not None:
+        # The final policy, for a later evaluation on more seeds or presets: write_result moves it to models/
+        os.makedirs(checkpoint_dir, exist_ok=True)
+        model.save(os.path.join(checkpoint_dir, FINAL_MODEL))
+        if isinstance(env, VecNormalize):
+            env.save(os.path.join(checkpoint_dir, FINAL_VECNORMALIZE))
     record["curve"] = curve if any(v is not None for v in curve["success_rate"]) else {**curve, "success_rate": None}
 
     # The final matched evaluation: the same held-out seeds for every method, one pass per preset, in envs made
@@ -753,11 +763,28 @@ def write_result(results_dir: str | os.PathLike[str], record: dict[str, Any]) ->
     if lines is not None and record.get("gate_log"):
         log_path = os.path.join(os.fspath(results_dir), record["gate_log"])
         atomic_write_text(log_path, "".join(f"{line}\n" for line in lines))
+    if record.get("status") == "ok":
+        record["model"] = _keep_final_model(results_dir, record["run_id"])
     path = result_path(results_dir, record["run_id"])
     atomic_write_text(path, json.dumps(_json_safe(record), indent=1))
     # The result is final: the run's checkpoints are not needed any more
     shutil.rmtree(checkpoint_path(results_dir, record["run_id"]), ignore_errors=True)
     return path
+
+
+def _keep_final_model(results_dir: str | os.PathLike[str], run_id: str) -> str | None:
+    """Move a run's final model (and its VecNormalize statistics) from its checkpoint folder to
+    ``models/<run_id>.zip`` (``models/<run_id>.vecnormalize.pkl``); the path relative to ``results_dir``, or None
+    when the run left none there (a Ray worker on another node keeps its checkpoint folder on its own disk)."""
+    source = checkpoint_path(results_dir, run_id)
+    if not os.path.isfile(os.path.join(source, FINAL_MODEL)):
+        return None
+    models = os.path.join(os.fspath(results_dir), "models")
+    os.makedirs(models, exist_ok=True)
+    if os.path.isfile(os.path.join(source, FINAL_VECNORMALIZE)):
+        os.replace(os.path.join(source, FINAL_VECNORMALIZE), os.path.join(models, f"{run_id}.vecnormalize.pkl"))
+    os.replace(os.path.join(source, FINAL_MODEL), os.path.join(models, f"{run_id}.zip"))
+    return f"models/{run_id}.zip"
 
 
 def checkpoint_path(results_dir: str | os.PathLike[str], run_id: str) -> str:
