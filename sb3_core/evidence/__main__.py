@@ -1,6 +1,7 @@
 """``python -m sb3_core.evidence <command>``: the evidence package's commands.
 
 sweep SPEC --out RESULTS [--backend local|ray] [--workers N] [--address ADDR]   run (or resume) a sweep
+evaluate RESULTS --eval-seeds N --out DIR                                      kept policies on more held-out seeds
 report RESULTS [--out DIR]                                                      tables and figures
 calibrate RESULTS... --out FILE                                                 fit c_u and c_0
 """
@@ -13,6 +14,7 @@ from collections.abc import Sequence
 
 COMMANDS = {
     "sweep": "sb3_core.evidence.sweep",
+    "evaluate": "sb3_core.evidence.evaluate",
     "report": "sb3_core.evidence.report",
     "calibrate": "sb3_core.evidence.calibrate",
 }

@@ -641,7 +641,7 @@ def _train_and_evaluate(run: RunSpec, record: dict[str, Any], gate_log_path: str
     from stable_baselines3.common.vec_env import VecNormalize
 
     import sb3_core.envs  # noqa: F401
-    from sb3_core import GateLogCallback, matched_evaluate
+    from sb3_core import GateLogCallback
     from sb3_core.common.base import CheckpointError, RiskAwareOnPolicyAlgorithm
     from sb3_core.common.checkpoints import RunCheckpointCallback, list_checkpoints, resume
     from sb3_core.core import CORE
@@ -724,10 +724,28 @@ def _train_and_evaluate(run: RunSpec, record: dict[str, Any], gate_log_path: str
             env.save(os.path.join(checkpoint_dir, FINAL_VECNORMALIZE))
     record["curve"] = curve if any(v is not None for v in curve["success_rate"]) else {**curve, "success_rate": None}
 
-    # The final matched evaluation: the same held-out seeds for every method, one pass per preset, in envs made
-    # with the entry's env_kwargs; the sweep's preset replaces an entry's 'preset' (the training one)
     start = time.perf_counter()
     normalizer = env.normalize_obs if isinstance(env, VecNormalize) else None
+    record.update(evaluate_final_policy(model, run, settings.env_kwargs, normalizer))
+    env.close()
+    record["seconds"] = {"train": round(train_seconds, 2), "eval": round(time.perf_counter() - start, 2)}
+
+
+def evaluate_final_policy(
+    model: Any,
+    run: RunSpec,
+    env_kwargs: Mapping[str, Any],
+    obs_normalizer: Callable[[Any], Any] | None = None,
+) -> dict[str, Any]:
+    """The final matched evaluation of a run's policy: the same held-out seeds for every method, one deterministic
+    pass per preset, in envs made with the entry's ``env_kwargs``; the sweep's preset replaces an entry's
+    ``preset`` (the training one).
+
+    :return: the record's ``eval`` (seeds, primary preset, per preset the returns, successes and lengths),
+        ``mean_return`` and ``success_rate`` (the primary preset's)
+    """
+    from sb3_core import matched_evaluate
+
     presets: dict[str, Any] = {}
     for preset in run.presets:
         (episodes,) = matched_evaluate(
@@ -735,20 +753,20 @@ def _train_and_evaluate(run: RunSpec, record: dict[str, Any], gate_log_path: str
             run.task,
             list(run.eval_seeds),
             deterministic=True,
-            obs_normalizer=normalizer,
-            env_kwargs={**settings.env_kwargs, "preset": preset},
+            obs_normalizer=obs_normalizer,
+            env_kwargs={**env_kwargs, "preset": preset},
         )
         presets[preset] = {
             "returns": episodes.returns.tolist(),
             "successes": episodes.successes.astype(bool).tolist(),
             "lengths": episodes.lengths.tolist(),
         }
-    env.close()
-    record["seconds"] = {"train": round(train_seconds, 2), "eval": round(time.perf_counter() - start, 2)}
     primary = run.primary_preset if run.primary_preset in presets else run.presets[0]
-    record["eval"] = {"seeds": list(run.eval_seeds), "primary_preset": primary, "presets": presets}
-    record["mean_return"] = float(np.mean(presets[primary]["returns"]))
-    record["success_rate"] = float(np.mean(presets[primary]["successes"]))
+    return {
+        "eval": {"seeds": list(run.eval_seeds), "primary_preset": primary, "presets": presets},
+        "mean_return": float(np.mean(presets[primary]["returns"])),
+        "success_rate": float(np.mean(presets[primary]["successes"])),
+    }
 
 
 # ---------------------------------------------------------------------------------------------------- results
