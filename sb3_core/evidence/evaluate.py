@@ -35,6 +35,7 @@ from sb3_core.evidence.sweep import (
     _check_same_spec,
     _json_safe,
     evaluate_final_policy,
+    kept_model_paths,
     read_result,
     resolve_run,
     result_path,
@@ -79,12 +80,12 @@ def evaluate_results(results_dir: str, out_dir: str, eval_seeds: int, stream: An
         if read_result(result_path(out_dir, run.run_id)) is not None:
             continue
         # The entry gives the evaluation's env settings: it must still be the one the policy was trained with
-        _check_same_config(run, record, results_dir)
         resolved = resolve_run(run)
+        _check_same_config(run, record, results_dir, resolved)
         model_path = os.path.join(results_dir, record["model"])
         algo_class: Any = resolved.algo_class  # an SB3 algorithm class: CORE, PPO-CVaR, TRPO-U, PPO, RecurrentPPO
         model = algo_class.load(model_path, device="cpu")
-        stats = os.path.join(results_dir, "models", f"{run.run_id}.vecnormalize.pkl")
+        _, stats = kept_model_paths(results_dir, run.run_id)
         normalizer, stats_env = None, None
         if os.path.isfile(stats):
             stats_env = VecNormalize.load(

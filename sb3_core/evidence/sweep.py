@@ -797,12 +797,19 @@ def _keep_final_model(results_dir: str | os.PathLike[str], run_id: str) -> str |
     source = checkpoint_path(results_dir, run_id)
     if not os.path.isfile(os.path.join(source, FINAL_MODEL)):
         return None
-    models = os.path.join(os.fspath(results_dir), "models")
-    os.makedirs(models, exist_ok=True)
+    model, statistics = kept_model_paths(results_dir, run_id)
+    os.makedirs(os.path.dirname(model), exist_ok=True)
     if os.path.isfile(os.path.join(source, FINAL_VECNORMALIZE)):
-        os.replace(os.path.join(source, FINAL_VECNORMALIZE), os.path.join(models, f"{run_id}.vecnormalize.pkl"))
-    os.replace(os.path.join(source, FINAL_MODEL), os.path.join(models, f"{run_id}.zip"))
-    return f"models/{run_id}.zip"
+        os.replace(os.path.join(source, FINAL_VECNORMALIZE), statistics)
+    os.replace(os.path.join(source, FINAL_MODEL), model)
+    return os.path.relpath(model, os.fspath(results_dir))
+
+
+def kept_model_paths(results_dir: str | os.PathLike[str], run_id: str) -> tuple[str, str]:
+    """Where a finished run's policy is kept: ``models/<run_id>.zip`` and its VecNormalize statistics,
+    ``models/<run_id>.vecnormalize.pkl`` (there only when the entry normalises)."""
+    models = os.path.join(os.fspath(results_dir), "models")
+    return os.path.join(models, f"{run_id}.zip"), os.path.join(models, f"{run_id}.vecnormalize.pkl")
 
 
 def checkpoint_path(results_dir: str | os.PathLike[str], run_id: str) -> str:
@@ -951,12 +958,17 @@ def _check_same_spec(spec: SweepSpec, spec_path: str) -> None:
             )
 
 
-def _check_same_config(run: RunSpec, previous: Mapping[str, Any], results_dir: str) -> None:
+def _check_same_config(
+    run: RunSpec, previous: Mapping[str, Any], results_dir: str, resolved: ResolvedEntry | None = None
+) -> None:
     """A finished run is skipped only if the spec still gives it the hyperparameters it was trained with: an edited
-    hyperparameter file leaves the spec as it was, and resuming would mix the two settings in one table."""
+    hyperparameter file leaves the spec as it was, and resuming would mix the two settings in one table.
+
+    :param resolved: the run's entry when the caller has resolved it already (None: resolved here)
+    """
     if previous.get("status") != "ok" or previous.get("config") is None:
         return
-    now = _json_safe(resolve_run(run).hyperparams)
+    now = _json_safe((resolved or resolve_run(run)).hyperparams)
     before = previous["config"]
     changed = sorted(key for key in set(now) | set(before) if now.get(key) != before.get(key))
     if changed:
