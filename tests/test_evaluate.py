@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import math
 import os
 
 import pytest
@@ -71,6 +72,10 @@ def test_runs_without_a_kept_model_are_listed_and_left_out(swept, tmp_path):
     (source / "spec.yaml").write_text((swept / "spec.yaml").read_text())
     record = _record(swept, "PendulumNoVel__ppo__seed0")
     (source / "runs" / "PendulumNoVel__ppo__seed0.json").write_text(json.dumps({**record, "model": None}))
+    # a clone has the records but not models/ (it is not committed): the model the record names is not there
+    core = _record(swept, "PendulumNoVel__core__seed0")
+    (source / "runs" / "PendulumNoVel__core__seed0.json").write_text(json.dumps(core))
+    assert core["model"] is not None and not (source / core["model"]).exists()
     lines = []
 
     class Stream:
@@ -78,4 +83,58 @@ def test_runs_without_a_kept_model_are_listed_and_left_out(swept, tmp_path):
             lines.append(text)
 
     assert evaluate.evaluate_results(str(source), str(tmp_path / "out"), eval_seeds=3, stream=Stream()) == []
-    assert "1 finished runs have no kept model and are left out: ['PendulumNoVel__ppo__seed0']" in "".join(lines)
+    left_out = "['PendulumNoVel__core__seed0', 'PendulumNoVel__ppo__seed0']"
+    assert f"2 finished runs have no kept model and are left out: {left_out}" in "".join(lines)
+
+
+def test_mode_gap_scores_the_mode_as_the_sweep_did_and_the_sampled_policy_reproducibly(swept, tmp_path):
+    from benchmark_scripts import load_benchmark
+
+    mode_gap = load_benchmark("mode_gap")
+    gaps = mode_gap.mode_gaps(str(swept), eval_seeds=2)
+    assert [g.run_id for g in gaps] == ["PendulumNoVel__core__seed0", "PendulumNoVel__ppo__seed0"]
+    for g in gaps:
+        # the mode is the sweep's own deterministic evaluation, on the same starts
+        assert g.mode_returns.tolist() == pytest.approx(
+            _record(swept, g.run_id)["eval"]["presets"]["nominal"]["returns"]
+        )
+        assert g.gap == pytest.approx(g.sampled_returns.mean() - g.mode_returns.mean())
+    # common random numbers: the sampled episodes are the same on a second pass, and another noise seed moves them
+    again = mode_gap.mode_gaps(str(swept), eval_seeds=2)
+    assert [g.sampled_returns.tolist() for g in again] == [g.sampled_returns.tolist() for g in gaps]
+    other = mode_gap.mode_gaps(str(swept), eval_seeds=2, noise_seed=1)
+    assert [g.sampled_returns.tolist() for g in other] != [g.sampled_returns.tolist() for g in gaps]
+    out = tmp_path / "gap.md"
+    assert mode_gap.main([str(swept), "--eval-seeds", "2", "--out", str(out)]) == 0
+    assert "| PendulumNoVel | core | 0 |" in out.read_text()
+    assert mode_gap.main([str(tmp_path), "--eval-seeds", "2"]) == 2  # no sweep there
+
+
+def test_action_std_is_the_mean_std_of_a_state_independent_gaussian_only():
+    from types import SimpleNamespace
+
+    import torch as th
+    from benchmark_scripts import load_benchmark
+
+    mode_gap = load_benchmark("mode_gap")
+    log_std = th.log(th.tensor([0.5, 1.0]))
+    assert mode_gap.action_std(SimpleNamespace(log_std=log_std)) == pytest.approx(0.75)  # (0.5 + 1.0) / 2
+    assert math.isnan(mode_gap.action_std(SimpleNamespace(log_std=log_std, use_sde=True)))  # gSDE: state-dependent
+    assert math.isnan(mode_gap.action_std(SimpleNamespace()))  # a categorical policy
+
+
+def test_a_kept_policy_is_scored_on_one_torch_thread_as_the_sweep_ran_it(swept):
+    import torch as th
+
+    run = next(r for r in evaluate.sweep_spec(str(swept)).runs() if r.method == "ppo")
+    record = _record(swept, run.run_id)
+    before = th.get_num_threads()
+    th.set_num_threads(2)
+    try:
+        with evaluate.kept_policy(
+            str(swept), run, evaluate.kept_policy_path(str(swept), record), sweep.resolve_run(run)
+        ):
+            assert th.get_num_threads() == 1
+        assert th.get_num_threads() == 2  # restored on exit
+    finally:
+        th.set_num_threads(before)

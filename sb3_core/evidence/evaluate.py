@@ -10,25 +10,28 @@ sweep's own:
   ``evaluated_from`` (the source folder and its number of held-out seeds); the gate log beside it, copied.
 
 The held-out seeds are a prefix-stable sequence, so the first seeds of the new evaluation are the sweep's own,
-and a deterministic policy scores them alike. Runs without a kept model (finished before models were kept, or on
-a Ray node of their own) are listed and left out. The same command resumes: finished runs are skipped.
+and a deterministic policy scores them alike. Runs without a kept model (finished before models were kept, on a
+Ray node of their own, or in a clone: ``models/`` is not committed) are listed and left out. The same command
+resumes: finished runs are skipped.
 """
 
 from __future__ import annotations
 
 import argparse
+import contextlib
 import dataclasses
 import json
 import os
 import shutil
 import sys
-from collections.abc import Sequence
-from typing import Any
+from collections.abc import Callable, Iterator, Sequence
+from typing import TYPE_CHECKING, Any
 
 import yaml
 
 from sb3_core.common.files import atomic_write_text
 from sb3_core.evidence.sweep import (
+    RunSpec,
     SpecError,
     SweepSpec,
     _check_same_config,
@@ -41,6 +44,83 @@ from sb3_core.evidence.sweep import (
     result_path,
 )
 
+if TYPE_CHECKING:
+    from zoo_plugin import ResolvedEntry
+
+
+def sweep_spec(results_dir: str) -> SweepSpec:
+    """The spec of the sweep whose results are in ``results_dir`` (its ``spec.yaml``).
+
+    :raises SpecError: the folder holds no sweep
+    """
+    spec_path = os.path.join(results_dir, "spec.yaml")
+    if not os.path.isfile(spec_path):
+        raise SpecError(f"{results_dir} holds no sweep (no spec.yaml)")
+    with open(spec_path, encoding="utf-8") as fh:
+        return SweepSpec.from_dict(yaml.safe_load(fh) or {}, source=spec_path)
+
+
+def kept_policy_path(results_dir: str, record: dict[str, Any]) -> str | None:
+    """The path of a finished run's kept policy, or None where the record names none or the file is not in this
+    folder."""
+    if record.get("model") is None:
+        return None
+    path = os.path.join(results_dir, record["model"])
+    return path if os.path.isfile(path) else None
+
+
+def kept_runs(results_dir: str, spec: SweepSpec, stream: Any) -> list[tuple[RunSpec, dict[str, Any], str]]:
+    """The finished runs of ``spec`` in ``results_dir`` whose kept policy is there: each run, its record and the
+    policy's path. The finished runs without one are listed on ``stream``."""
+    kept, without_model = [], []
+    for run in spec.runs():
+        record = read_result(result_path(results_dir, run.run_id))
+        if record is None or record.get("status") != "ok":
+            continue
+        model_path = kept_policy_path(results_dir, record)
+        if model_path is None:
+            without_model.append(run.run_id)
+        else:
+            kept.append((run, record, model_path))
+    if without_model:
+        print(f"{len(without_model)} finished runs have no kept model and are left out: {without_model}", file=stream)
+    return kept
+
+
+@contextlib.contextmanager
+def kept_policy(
+    results_dir: str, run: RunSpec, model_path: str, resolved: ResolvedEntry
+) -> Iterator[tuple[Any, Callable[[Any], Any] | None]]:
+    """A run's kept policy loaded on the CPU, with its VecNormalize statistics (frozen) as an observation
+    normaliser, or None where the run kept none.
+
+    Inside, torch runs on one thread, as every sweep run does: another thread count rounds the forward passes
+    differently, and a long MetaWorld episode can then end elsewhere (measured: one of ten starts of a reach-v3
+    policy, 3669 against the record's 3719). The thread count and the statistics' env are restored and closed
+    on exit.
+    """
+    import torch as th
+    from stable_baselines3.common.env_util import make_vec_env
+    from stable_baselines3.common.vec_env import VecNormalize
+
+    threads = th.get_num_threads()
+    th.set_num_threads(1)
+    stats_env = None
+    try:
+        algo_class: Any = resolved.algo_class  # an SB3 algorithm class: CORE, PPO-CVaR, TRPO-U, PPO, RecurrentPPO
+        model = algo_class.load(model_path, device="cpu")
+        _, stats = kept_model_paths(results_dir, run.run_id)
+        if not os.path.isfile(stats):
+            yield model, None
+            return
+        stats_env = VecNormalize.load(stats, make_vec_env(run.task, n_envs=1, env_kwargs=dict(resolved.env.env_kwargs)))
+        stats_env.training = False
+        yield model, stats_env.normalize_obs
+    finally:
+        if stats_env is not None:
+            stats_env.close()
+        th.set_num_threads(threads)
+
 
 def evaluate_results(results_dir: str, out_dir: str, eval_seeds: int, stream: Any = None) -> list[str]:
     """Score the kept policies of the sweep in ``results_dir`` on ``eval_seeds`` held-out seeds into ``out_dir``.
@@ -49,9 +129,6 @@ def evaluate_results(results_dir: str, out_dir: str, eval_seeds: int, stream: An
     :raises SpecError: ``results_dir`` holds no sweep, ``eval_seeds`` < 1, ``out_dir`` is ``results_dir`` or holds
         another evaluation, or a run's hyperparameter entry has changed since it was trained
     """
-    from stable_baselines3.common.env_util import make_vec_env
-    from stable_baselines3.common.vec_env import VecNormalize
-
     import sb3_core.envs  # noqa: F401  (registers the tasks)
 
     stream = sys.stdout if stream is None else stream
@@ -59,43 +136,20 @@ def evaluate_results(results_dir: str, out_dir: str, eval_seeds: int, stream: An
         raise SpecError(f"--eval-seeds must be an integer >= 1, got {eval_seeds!r}")
     if os.path.abspath(out_dir) == os.path.abspath(results_dir):
         raise SpecError(f"--out must be another folder than the sweep's ({results_dir}): its records stay as they are")
-    spec_path = os.path.join(results_dir, "spec.yaml")
-    if not os.path.isfile(spec_path):
-        raise SpecError(f"{results_dir} holds no sweep (no spec.yaml)")
-    with open(spec_path, encoding="utf-8") as fh:
-        spec = SweepSpec.from_dict(yaml.safe_load(fh) or {}, source=spec_path)
-    spec = dataclasses.replace(spec, eval_seeds=eval_seeds)
+    spec = dataclasses.replace(sweep_spec(results_dir), eval_seeds=eval_seeds)
     out_spec = os.path.join(out_dir, "spec.yaml")
     _check_same_spec(spec, out_spec)
     atomic_write_text(out_spec, yaml.safe_dump(spec.to_dict(), sort_keys=False))
 
-    scored, without_model = [], []
-    for run in spec.runs():
-        record = read_result(result_path(results_dir, run.run_id))
-        if record is None or record.get("status") != "ok":
-            continue
-        if record.get("model") is None:
-            without_model.append(run.run_id)
-            continue
+    scored = []
+    for run, record, model_path in kept_runs(results_dir, spec, stream):
         if read_result(result_path(out_dir, run.run_id)) is not None:
             continue
         # The entry gives the evaluation's env settings: it must still be the one the policy was trained with
         resolved = resolve_run(run)
         _check_same_config(run, record, results_dir, resolved)
-        model_path = os.path.join(results_dir, record["model"])
-        algo_class: Any = resolved.algo_class  # an SB3 algorithm class: CORE, PPO-CVaR, TRPO-U, PPO, RecurrentPPO
-        model = algo_class.load(model_path, device="cpu")
-        _, stats = kept_model_paths(results_dir, run.run_id)
-        normalizer, stats_env = None, None
-        if os.path.isfile(stats):
-            stats_env = VecNormalize.load(
-                stats, make_vec_env(run.task, n_envs=1, env_kwargs=dict(resolved.env.env_kwargs))
-            )
-            stats_env.training = False
-            normalizer = stats_env.normalize_obs
-        evaluation = evaluate_final_policy(model, run, resolved.env.env_kwargs, normalizer)
-        if stats_env is not None:
-            stats_env.close()
+        with kept_policy(results_dir, run, model_path, resolved) as (model, normalizer):
+            evaluation = evaluate_final_policy(model, run, resolved.env.env_kwargs, normalizer)
         if record.get("gate_log"):
             source_log = os.path.join(results_dir, record["gate_log"])
             if os.path.isfile(source_log):
@@ -110,8 +164,6 @@ def evaluate_results(results_dir: str, out_dir: str, eval_seeds: int, stream: An
         atomic_write_text(result_path(out_dir, run.run_id), json.dumps(_json_safe(rescored), indent=1))
         scored.append(run.run_id)
         print(f"{run.run_id}: mean return {evaluation['mean_return']:.1f} on {eval_seeds} seeds", file=stream)
-    if without_model:
-        print(f"{len(without_model)} finished runs have no kept model and are left out: {without_model}", file=stream)
     return scored
 
 
