@@ -170,8 +170,8 @@ class CORE(RiskAwareOnPolicyAlgorithm):
         theta_k either way (Algorithm 1's invariant). ``"keep"`` (default) lets the working actor learn on, and the
         next candidate, the working actor, is judged against theta_k again; ``"restart"`` reloads theta_k into it,
         discarding every update since the candidate, including those made while its pairs ran (on CartPoleNoVel
-        that cost one seed in five its learning; see docs/results.md). Separate mode judges the working actor
-        itself: there a rollback always reloads theta_k
+        that cost one seed in five its learning, on MetaWorld faucet-open every figure; see docs/results.md).
+        Separate mode judges the working actor itself: there a rollback always reloads theta_k
     :param no_evidence: a decision whose pairs carry no evidence (every paired delta zero) never rolls back.
         ``"surrogate"`` (default) promotes when the candidate's surrogate predicts a gain, else monitors;
         ``"monitor"`` always keeps theta_k (paired mode: the working actor learns on, so the next candidate differs
