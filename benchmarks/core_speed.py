@@ -380,8 +380,8 @@ def report(
     for name, method_runs in runs.items():
         run = method_runs[-1]
         total = sum(run.buffer_bytes.values())
-        parts = sorted(run.buffer_bytes.items(), key=lambda item: -item[1])
-        detail = [f"{k} {v / run.transitions:.0f}" for k, v in parts if v / run.transitions >= 0.5]
+        arrays = sorted(run.buffer_bytes.items(), key=lambda item: -item[1])
+        detail = [f"{k} {v / run.transitions:.0f}" for k, v in arrays if v / run.transitions >= 0.5]
         lines.append(
             f"  {name:<13} {total / run.transitions:7.0f} B  ({total / 2**20:.2f} MiB for {run.transitions} "
             "transitions)"

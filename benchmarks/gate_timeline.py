@@ -18,18 +18,20 @@ import math
 import warnings
 from typing import Any
 
-from learner_factors import FACTORS
+from learner_factors import FACTORS, factor_entry
 from learner_parity import LANES, VARIANTS, build_run
 
 
-def timeline(lane: str, variant: str, method: str, overrides: dict[str, Any], seed: int, log: str) -> None:
+def timeline(
+    lane: str, variant: str, method: str, overrides: dict[str, Any], seed: int, log: str, algo: type | None = None
+) -> None:
     import torch as th
 
     th.set_num_threads(1)
     warnings.filterwarnings("ignore")
     from sb3_core import GateLogCallback
 
-    run = build_run(lane, variant, method, seed, overrides)
+    run = build_run(lane, variant, method, seed, overrides, algo)
     run.model.learn(int(run.zoo["n_timesteps"]), callback=GateLogCallback(log))
 
 
@@ -41,13 +43,15 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     parser.add_argument("--lane", default="PendulumNoVel", choices=list(LANES))
     parser.add_argument("--variant", default="nominal", choices=list(VARIANTS))
-    parser.add_argument("--factor", default=None, help="a factor of learner_factors.py (default: CORE's lane)")
+    parser.add_argument(
+        "--factor", default=None, choices=list(FACTORS), help="a factor of learner_factors.py (default: CORE's lane)"
+    )
     parser.add_argument("--seed", type=int, default=1)
     parser.add_argument("--log", required=True, help="JSON lines of the gate records (overwritten)")
     args = parser.parse_args()
-    method, overrides = FACTORS[args.factor] if args.factor else ("core", {})
+    method, overrides, algo = factor_entry(args.factor) if args.factor else ("core", {}, None)
     open(args.log, "w").close()
-    timeline(args.lane, args.variant, method, overrides, args.seed, args.log)
+    timeline(args.lane, args.variant, method, overrides, args.seed, args.log, algo)
     print("iter decision  reason       delta      SE  incumbent  candidate  pivot")
     with open(args.log) as fh:
         for line in fh:

@@ -211,6 +211,12 @@ FACTORS: dict[str, tuple[str, dict[str, Any]] | tuple[str, dict[str, Any], type]
 }
 
 
+def factor_entry(name: str) -> tuple[str, dict[str, Any], type | None]:
+    """(base method, CORE kwargs, the CORE subclass to train or None) of the factor ``name``."""
+    entry = FACTORS[name]
+    return entry[0], entry[1], entry[2] if len(entry) > 2 else None
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     parser.add_argument("--lanes", nargs="+", default=list(LANES), choices=list(LANES))
@@ -242,8 +248,9 @@ def main() -> None:
                         records.append(record)
                 for name in ["recurrent_ppo", *(f"factor_{f}" for f in args.factors)]:
                     path = run_path(args.out, lane, variant, name, seed)
-                    entry = ("recurrent_ppo", {}) if name == "recurrent_ppo" else FACTORS[name[len("factor_") :]]
-                    method, overrides, algo = entry[0], entry[1], entry[2] if len(entry) > 2 else None
+                    method, overrides, algo = (
+                        ("recurrent_ppo", {}, None) if name == "recurrent_ppo" else factor_entry(name[len("factor_") :])
+                    )
                     record = cached_run(path, lane, variant, method, overrides)
                     if record is not None:
                         records.append(record)

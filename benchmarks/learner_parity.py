@@ -66,7 +66,7 @@ def _settings(entry: dict[str, Any]) -> tuple[dict[str, Any], dict[str, Any]]:
     from rl_zoo3.utils import linear_schedule
     from torch import nn
 
-    zoo = {k: entry.pop(k) for k in ("n_timesteps", "n_envs", "normalize", "policy") if k in entry}
+    zoo: dict[str, Any] = {k: entry.pop(k) for k in ("n_timesteps", "n_envs", "normalize", "policy") if k in entry}
     kwargs = dict(entry)
     kwargs.setdefault("batch_size", RECURRENT_PPO_BATCH_SIZE)
     for key, value in list(kwargs.items()):

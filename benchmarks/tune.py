@@ -28,6 +28,7 @@ from typing import Any
 
 import optuna
 import yaml
+from optuna.storages.journal import JournalFileBackend
 from optuna.trial import TrialState
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -90,7 +91,7 @@ def journal_path(out: Path, algo: str, lane: str) -> Path:
 
 
 def _storage(path: Path) -> optuna.storages.JournalStorage:
-    return optuna.storages.JournalStorage(optuna.storages.journal.JournalFileBackend(str(path)))
+    return optuna.storages.JournalStorage(JournalFileBackend(str(path)))
 
 
 def load_study(out: Path, algo: str, lane: str) -> optuna.Study | None:
@@ -314,7 +315,7 @@ def main(argv: list[str] | None = None) -> int:
         check_budget(args.out, budget)
         jobs = [(algo, lane) for lane in lanes for algo in args.algos]
         with ThreadPoolExecutor(max_workers=args.workers) as pool:
-            for line in pool.map(lambda job: run_study(*job, budget, args.out), jobs):
+            for line in pool.map(lambda job: run_study(job[0], job[1], budget, args.out), jobs):
                 print(line, flush=True)
     else:
         budget = stored_budget(args.out)
