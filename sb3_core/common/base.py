@@ -33,6 +33,7 @@ from sb3_core.common.buffers import ChunkedDictRolloutBuffer, ChunkedRolloutBuff
 from sb3_core.common.persistence import CheckpointError, atomic_save, checked_load
 from sb3_core.common.policies import POLICY_ALIASES, RecurrentEnsemblePolicy
 from sb3_core.common.segments import CVAR_TRAJECTORIES, EpisodePrefix, episode_returns, segment_returns
+from sb3_core.common.update_logs import CriticLosses, RiskStats, SurrogateEpochs
 from sb3_core.common.vec_env_guard import (
     NONFINITE_ENV_MODES,
     EnvironmentSubprocessError,
@@ -71,11 +72,12 @@ class CriticFit:
     """Eqs. 1-2 on one rollout: what the next steps need, and what goes to the logger."""
 
     u_rollout: float  # U^wm: the mean clamped ensemble variance over the rollout
-    logs: dict[str, float]
+    risk: RiskStats
+    losses: CriticLosses
 
     def record(self, logger: Any) -> None:
-        for key, value in self.logs.items():
-            logger.record(key, value)
+        self.risk.record(logger)
+        self.losses.record(logger)
 
 
 class NonFiniteError(FloatingPointError):
@@ -535,7 +537,7 @@ class RiskAwareOnPolicyAlgorithm(OnPolicyAlgorithm):
                 rewards[idx] += self.gamma * self.policy.value_from_latent(latent).item()
 
     # ------------------------------------------------------------------ Eq. 1: risk-aware advantages
-    def _compute_risk_advantages(self) -> dict[str, float]:
+    def _compute_risk_advantages(self) -> RiskStats:
         """Eq. 1's risk-aware advantages of the rollout: the CVaR estimator's weights over the returns of the
         trajectories (episodes or segments, ``cvar_trajectory``) its steps belong to."""
         buf = self.rollout_buffer
@@ -572,16 +574,16 @@ class RiskAwareOnPolicyAlgorithm(OnPolicyAlgorithm):
         # How large the CVaR term is next to the GAE advantage (mean magnitudes over the rollout)
         cvar_term = float(np.mean(np.abs(adjusted - buf.advantages.reshape(-1))))
         gae_scale = float(np.mean(np.abs(buf.advantages)))
-        return {
-            "risk/segments": float(len(seg_returns)),
-            "risk/var_alpha": risk.value_at_risk(seg_returns, self.cvar_alpha),
-            "risk/cvar_alpha": risk.cvar(seg_returns, self.cvar_alpha),
-            "risk/mean_return": float(np.mean(seg_returns)),
-            "risk/cvar_term_ratio": cvar_term / gae_scale if gae_scale > 0 else 0.0,
-        }
+        return RiskStats(
+            segments=len(seg_returns),
+            var_alpha=risk.value_at_risk(seg_returns, self.cvar_alpha),
+            cvar_alpha=risk.cvar(seg_returns, self.cvar_alpha),
+            mean_return=float(np.mean(seg_returns)),
+            cvar_term_ratio=cvar_term / gae_scale if gae_scale > 0 else 0.0,
+        )
 
     # ------------------------------------------------------------------ Eq. 2: ensemble critic
-    def _fit_critic(self) -> dict[str, float]:
+    def _fit_critic(self) -> CriticLosses:
         """Fit the value function and the M bootstrap Q heads on this rollout (heads batched, own resamples)."""
         buf = self.rollout_buffer
         policy = self.policy
@@ -615,11 +617,11 @@ class RiskAwareOnPolicyAlgorithm(OnPolicyAlgorithm):
                 value_losses.append(value_loss.item())
                 ensemble_losses.append(ensemble_loss.item())
         explained = explained_variance(buf.values.flatten(), buf.returns.flatten())
-        return {
-            "train/value_loss": float(np.mean(value_losses)),
-            "train/ensemble_loss": float(np.mean(ensemble_losses)),
-            "train/explained_variance": float(explained),
-        }
+        return CriticLosses(
+            value_loss=float(np.mean(value_losses)),
+            ensemble_loss=float(np.mean(ensemble_losses)),
+            explained_variance=float(explained),
+        )
 
     def _score_uncertainty(self) -> float:
         """Per-step uncertainty Var_m Q^(m)(h_t, a_t), clamped; stored in the buffer. Returns its mean (U^wm)."""
@@ -637,9 +639,7 @@ class RiskAwareOnPolicyAlgorithm(OnPolicyAlgorithm):
         return float(flat.mean())
 
     # ------------------------------------------------------------------ Eqs. 1 and 3: PPO-style actor update
-    def _clipped_surrogate_update(
-        self, clip_range: float, beta: float, early_stop_kl: float | None
-    ) -> dict[str, float]:
+    def _clipped_surrogate_update(self, clip_range: float, beta: float, early_stop_kl: float | None) -> SurrogateEpochs:
         """PPO epochs on the clipped surrogate of the risk-aware objective (Eq. 1) minus beta times the ensemble
         uncertainty (Eq. 3). Stops early once the minibatch approx. KL to the proximal policy exceeds
         1.5 ``early_stop_kl``."""
@@ -683,16 +683,18 @@ class RiskAwareOnPolicyAlgorithm(OnPolicyAlgorithm):
                 break
         for p in policy.actor_parameters():
             self._check_finite(p, "actor parameter")
-        logs = {
-            "train/policy_gradient_loss": float(np.mean(pg_losses)) if pg_losses else 0.0,
-            "train/uncertainty_penalty": float(np.mean(penalties)) if penalties else 0.0,
-            "train/entropy_loss": -float(np.mean(entropies)) if entropies else 0.0,
-            "train/clip_fraction": float(np.mean(clip_fractions)) if clip_fractions else 0.0,
-            "train/approx_kl": float(np.mean(approx_kls)) if approx_kls else 0.0,
-        }
-        if hasattr(policy, "log_std"):
-            logs["train/std"] = float(th.exp(policy.log_std).mean().item())
-        return logs
+
+        def mean(values: list[float]) -> float:
+            return float(np.mean(values)) if values else 0.0  # no minibatch stepped (an early stop at the first)
+
+        return SurrogateEpochs(
+            policy_gradient_loss=mean(pg_losses),
+            uncertainty_penalty=mean(penalties),
+            entropy_loss=-mean(entropies),
+            clip_fraction=mean(clip_fractions),
+            approx_kl=mean(approx_kls),
+            std=float(th.exp(policy.log_std).mean().item()) if hasattr(policy, "log_std") else None,
+        )
 
     def _importance_terms(self, log_prob: th.Tensor, batch: ChunkSamples) -> tuple[th.Tensor, th.Tensor, th.Tensor]:
         """A batch's log r, r (capped, :func:`~sb3_core.common.surrogate.capped_ratio`) and w against the update's
@@ -720,9 +722,9 @@ class RiskAwareOnPolicyAlgorithm(OnPolicyAlgorithm):
         if self._rollout_nonfinite is not None:
             # nonfinite_env="skip_update": nothing learned from this rollout
             raise NonFiniteError(self._rollout_nonfinite)
-        logs = self._compute_risk_advantages()
-        logs.update(self._fit_critic())
-        return CriticFit(u_rollout=self._score_uncertainty(), logs=logs)
+        risk_stats = self._compute_risk_advantages()
+        losses = self._fit_critic()
+        return CriticFit(u_rollout=self._score_uncertainty(), risk=risk_stats, losses=losses)
 
     def _guarded_update(self, update: Callable[[ActorState], T]) -> T | None:
         """Run one update; ``update`` gets the actor's state before it (theta_k).

@@ -37,6 +37,7 @@ from sb3_core.common.matched import (
 from sb3_core.common.pairing import CANDIDATE, INCUMBENT, WORKING, MatchedPairs, ReplayedPairs
 from sb3_core.common.policies import RecurrentEnsemblePolicy, gsde_with_noise, sample_with_noise
 from sb3_core.common.records import GateRecord
+from sb3_core.common.update_logs import SurrogateEpochs
 
 SelfCORE = TypeVar("SelfCORE", bound="CORE")
 
@@ -60,11 +61,10 @@ class CandidateStep:
     epsilon: float
     backtracks: int
     surrogate_gain: float  # Eq. 4's Delta^sur per step in raw reward units, over the policy the step started from
-    logs: dict[str, float]
+    epochs: SurrogateEpochs
 
     def record(self, logger: Any) -> None:
-        for key, value in self.logs.items():
-            logger.record(key, value)
+        self.epochs.record(logger)
         logger.record("train/kl_trust_region", self.kl)
         logger.record("train/trust_region_backtracks", float(self.backtracks))
         logger.record("train/trust_region_epsilon", self.epsilon)
@@ -814,9 +814,9 @@ class CORE(RiskAwareOnPolicyAlgorithm):
         beta = self.uncertainty_coef if self.robust else 0.0
         # No minibatch early stop (SB3's target_kl rule): the backtracking below bounds the full-batch KL exactly,
         # and a noisy minibatch estimate stopped the epochs long before the bound (measured on the pendulum lane)
-        logs = self._clipped_surrogate_update(clip_range, beta, early_stop_kl=None)
+        epochs = self._clipped_surrogate_update(clip_range, beta, early_stop_kl=None)
         kl, backtracks, gain = self._enforce_trust_region(before, reference, epsilon)
-        return CandidateStep(kl=kl, epsilon=epsilon, backtracks=backtracks, surrogate_gain=gain, logs=logs)
+        return CandidateStep(kl=kl, epsilon=epsilon, backtracks=backtracks, surrogate_gain=gain, epochs=epochs)
 
     def _enforce_trust_region(
         self, before: ActorState, reference: list[th.Tensor], epsilon: float

@@ -161,10 +161,7 @@ class PPOCVaR(RiskAwareOnPolicyAlgorithm):
             critic.record(self.logger)
             # The ensemble only feeds the diagnostics: no uncertainty penalty in PPO-CVaR
             self.logger.record("train/uncertainty", critic.u_rollout)
-            for key, value in self._clipped_surrogate_update(
-                clip_range, beta=0.0, early_stop_kl=self.target_kl
-            ).items():
-                self.logger.record(key, value)
+            self._clipped_surrogate_update(clip_range, beta=0.0, early_stop_kl=self.target_kl).record(self.logger)
 
         self._guarded_update(update)
         self._n_updates += self.n_epochs

@@ -15,6 +15,7 @@ from sb3_core.common import risk
 from sb3_core.common.base import ActorState, RiskAwareOnPolicyAlgorithm, _require, _require_int
 from sb3_core.common.buffers import ChunkSamples
 from sb3_core.common.policies import RecurrentEnsemblePolicy
+from sb3_core.common.update_logs import NaturalGradientStep
 
 SelfTRPOU = TypeVar("SelfTRPOU", bound="TRPOU")
 
@@ -196,8 +197,7 @@ class TRPOU(RiskAwareOnPolicyAlgorithm):
             critic.record(self.logger)
             self.logger.record("train/uncertainty", critic.u_rollout)
             beta = self.uncertainty_coef if self.robust else 0.0
-            for key, value in self._natural_gradient_step(beta).items():
-                self.logger.record(key, value)
+            self._natural_gradient_step(beta).record(self.logger)
             return True
 
         if self._guarded_update(update) is None:
@@ -222,11 +222,11 @@ class TRPOU(RiskAwareOnPolicyAlgorithm):
         penalty = (ratio * batch.uncertainty).mean()
         return (ratio * advantages).mean() - beta * penalty, penalty, distribution
 
-    def _natural_gradient_step(self, beta: float) -> dict[str, float]:
+    def _natural_gradient_step(self, beta: float) -> NaturalGradientStep:
         """Conjugate gradients on the Fisher-vector product, then a backtracking line search on surrogate and KL.
 
         :param beta: weight of the uncertainty penalty in the surrogate
-        :return: the logs of the step
+        :return: what the step measured
         """
         batch = self._actor_batch()
         actions = self._policy_actions(batch)
@@ -284,13 +284,13 @@ class TRPOU(RiskAwareOnPolicyAlgorithm):
                     param.copy_(original)
         for param in actor_params:
             self._check_finite(param, "actor parameter")
-        return {
-            "train/policy_objective": new_objective,
-            "train/kl_divergence_loss": new_kl,
-            "train/is_line_search_success": float(is_success),
-            "train/line_search_iterations": float(n_iter),
-            "train/uncertainty_penalty": new_penalty,
-        }
+        return NaturalGradientStep(
+            policy_objective=new_objective,
+            kl_divergence_loss=new_kl,
+            is_line_search_success=is_success,
+            line_search_iterations=n_iter,
+            uncertainty_penalty=new_penalty,
+        )
 
     @staticmethod
     def _set_params(params: list[nn.Parameter], originals: list[th.Tensor], direction: th.Tensor, step: float) -> None:
