@@ -7,6 +7,13 @@ common-random-number actions as the training pairs and the observation statistic
 sample is the reference: a candidate is *worse* when its mean paired delta is below zero by more than two standard
 errors, *better* when above by more than two, otherwise *unclear*.
 
+``--tasks`` audits sweep tasks instead (e.g. ``sb3_core/MetaWorld-faucet-open-v3-Shift-v0``), trained as the sweep
+trains method ``core`` (its entry in ``hyperparams/core.yml``) for ``--budget`` steps. ``--deterministic-reference``
+judges every kept decision a second time with deterministic actions (the policies' modes), on the same seeds: what a
+deterministic held-out evaluation sees, where the gate's pairs act stochastically. ``--from-step`` samples only the
+decisions taken at or after that many env steps (the late ones, near convergence). The final decision
+(``gate_final_decision``) is kept like the others.
+
 Printed, per lane: the decisions, how the deployed rule split them, the false-promote rate (promoted, truly
 worse; over the truly worse candidates), the false-reject rate (rolled back, truly better; over the truly better
 ones), and beside the false-promote rate the mean of Eq. 10's envelope over the truly worse candidates,
@@ -15,6 +22,8 @@ two-sided score) and ``[a, b]`` the range of the reference's paired deltas. One 
 ``--out``; a rerun skips finished ones.
 
     python benchmarks/gate_audit.py --lanes CartPoleNoVel PendulumNoVel --seeds 1 2 3
+    python benchmarks/gate_audit.py --tasks sb3_core/MetaWorld-faucet-open-v3-Shift-v0 --seeds 3 --budget 300000 \
+        --from-step 150000 --max-decisions 10 --audit-seeds 32 --deterministic-reference --out DIR
 """
 
 from __future__ import annotations
@@ -31,10 +40,45 @@ from typing import Any
 import numpy as np
 from learner_parity import LANES, VARIANTS, build_run
 
+from sb3_core.evidence.sweep import task_name
+
+#: The references a decision is judged against: the gate's own kind of actions, and the modes
+REFERENCES = ("stochastic", "deterministic")
+
+
+def judge(deltas: np.ndarray) -> tuple[float, float, str]:
+    """The reference verdict on paired deltas: (mean, standard error, truth), truth ``better`` / ``worse`` when
+    the mean is beyond two standard errors of zero, else ``unclear``."""
+    mean, se = float(np.mean(deltas)), float(np.std(deltas, ddof=1) / math.sqrt(len(deltas)))
+    truth = "better" if mean - 2 * se > 0 else "worse" if mean + 2 * se < 0 else "unclear"
+    return mean, se, truth
+
+
+def build_task_run(task: str, seed: int, budget: int, algo: type) -> tuple[str, Any]:
+    """(env id, model) of method ``core`` on a sweep task, built as the sweep builds it."""
+    from sb3_core.evidence.sweep import RunSpec, make_run_env, make_run_model, resolve_run
+
+    run = RunSpec(task, "core", seed, budget, presets=(), primary_preset="", eval_seeds=(), suite="audit")
+    resolved = resolve_run(run)
+    return task, make_run_model(run, resolved, make_run_env(run, resolved), algo_class=algo)
+
+
+def result_name(target: str, variant: str, seed: int) -> str:
+    return f"{target}-{variant}-seed{seed}" if target in LANES else f"{task_name(target)}-seed{seed}"
+
 
 def audit_one(
-    lane: str, variant: str, seed: int, audit_seeds: int, max_decisions: int, out: str, budget: int | None = None
+    target: str,
+    variant: str,
+    seed: int,
+    audit_seeds: int,
+    max_decisions: int,
+    out: str,
+    budget: int | None = None,
+    from_step: int = 0,
+    deterministic_reference: bool = False,
 ) -> dict[str, Any]:
+    """Train ``target`` (a fast lane, or a sweep task id), keep its decisions, and judge a sample of them again."""
     import torch as th
 
     th.set_num_threads(1)
@@ -45,21 +89,30 @@ def audit_one(
     kept: list[dict[str, Any]] = []
 
     class Audited(CORE):
-        def _judge_pairs(self, critic):  # type: ignore[no-untyped-def]
+        def _decide_on_pairs(self, u_rollout, gate_steps=0, final=False):  # type: ignore[no-untyped-def]
+            # Every judged decision, the final one too; VecNormalize's copy leaves its VecEnv out (__getstate__)
             before = (self._incumbent, self._candidate, copy.deepcopy(self.get_vec_normalize_env()))
-            decided = super()._judge_pairs(critic)
-            if decided:
+            records = len(kept)
+            super()._decide_on_pairs(u_rollout, gate_steps, final)
+            if len(kept) > records:
                 kept[-1]["states"] = before
-            return decided
 
     class Keep(GateCallback):
         def _on_gate_decision(self, record) -> bool:  # type: ignore[no-untyped-def]
             kept.append({"record": record.to_dict()})
             return True
 
-    env_id, _, model, zoo, _, _ = build_run(lane, variant, "core", seed, algo=Audited)
-    model.learn(int(budget or zoo["n_timesteps"]), callback=Keep())
-    decisions = [k for k in kept if "states" in k and k["record"]["reason"] == "gate"]
+    if target in LANES:
+        env_id, _, model, zoo, _, _ = build_run(target, variant, "core", seed, algo=Audited)
+        budget = int(budget or zoo["n_timesteps"])
+    else:
+        if budget is None:
+            raise ValueError(f"--budget is required for a task ({target})")
+        env_id, model = build_task_run(target, seed, budget, Audited)
+    model.learn(budget, callback=Keep())
+    decisions = [
+        k for k in kept if "states" in k and k["record"]["reason"] == "gate" and k["record"]["timesteps"] >= from_step
+    ]
     rng = np.random.default_rng(seed)
     if len(decisions) > max_decisions:
         decisions = [decisions[i] for i in sorted(rng.choice(len(decisions), max_decisions, replace=False))]
@@ -85,51 +138,73 @@ def audit_one(
         record = entry["record"]
         scale = record["score_scale"] or 1.0
         deltas = (cand.returns - inc.returns) / scale
-        mean, se = float(np.mean(deltas)), float(np.std(deltas, ddof=1) / math.sqrt(len(deltas)))
+        mean, se, truth = judge(deltas)
         penalty = two_sided_penalty(
             float(np.mean(cand.uncertainty)),
             float(np.mean(inc.uncertainty)),
             model.gate_profile.c_u,
             model.gate_profile.c_0,
         )
-        truth = "better" if mean - 2 * se > 0 else "worse" if mean + 2 * se < 0 else "unclear"
         mu = mean - penalty
         width = float(np.ptp(deltas)) or 1.0
         margin = record["tau_green"] - mu
         envelope = math.exp(-2 * record["n_pairs"] * margin**2 / width**2) if margin > 0 else 1.0
-        results.append(
-            {
-                "iteration": record["iteration"],
-                "decision": record["decision"],
-                "n_pairs": record["n_pairs"],
-                "deployed_base_score": record["base_score"],
-                "reference_mean_delta": mean,
-                "reference_se": se,
-                "truth": truth,
-                "eq10_envelope": envelope,
+        result = {
+            "iteration": record["iteration"],
+            "timesteps": record["timesteps"],
+            "final": bool(record.get("final", False)),
+            "decision": record["decision"],
+            "n_pairs": record["n_pairs"],
+            "deployed_base_score": record["base_score"],
+            "reference_mean_delta": mean,
+            "reference_se": se,
+            "truth": truth,
+            "eq10_envelope": envelope,
+            "incumbent_return": float(np.mean(inc.returns)),
+            "candidate_return": float(np.mean(cand.returns)),
+        }
+        if deterministic_reference:
+            inc_mode, cand_mode = matched_evaluate(
+                [incumbent_policy, candidate_policy], env_id, seeds, deterministic=True, obs_normalizer=normalizer
+            )
+            mode_mean, mode_se, mode_truth = judge((cand_mode.returns - inc_mode.returns) / scale)
+            result["deterministic"] = {
+                "reference_mean_delta": mode_mean,
+                "reference_se": mode_se,
+                "truth": mode_truth,
+                "incumbent_return": float(np.mean(inc_mode.returns)),
+                "candidate_return": float(np.mean(cand_mode.returns)),
             }
-        )
-    summary = {"lane": lane, "variant": variant, "seed": seed, "audit_seeds": audit_seeds, "decisions": results}
-    path = os.path.join(out, f"{lane}-{variant}-seed{seed}.json")
+        results.append(result)
+    summary = {"lane": target, "variant": variant, "seed": seed, "audit_seeds": audit_seeds, "decisions": results}
+    path = os.path.join(out, f"{result_name(target, variant, seed)}.json")
     with open(f"{path}.tmp", "w") as fh:
         json.dump(summary, fh, indent=1)
     os.replace(f"{path}.tmp", path)
     return summary
 
 
-def rates(decisions: list[dict[str, Any]]) -> dict[str, Any]:
-    """False-promote and false-reject rates of the deployed rule against the reference."""
-    worse = [d for d in decisions if d["truth"] == "worse"]
-    better = [d for d in decisions if d["truth"] == "better"]
+def _truth(decision: dict[str, Any], reference: str) -> str:
+    return decision["truth"] if reference == "stochastic" else decision[reference]["truth"]
+
+
+def rates(decisions: list[dict[str, Any]], reference: str = "stochastic") -> dict[str, Any]:
+    """False-promote and false-reject rates of the deployed rule against the reference (``REFERENCES``)."""
+    decisions = [d for d in decisions if reference == "stochastic" or reference in d]
+    worse = [d for d in decisions if _truth(d, reference) == "worse"]
+    better = [d for d in decisions if _truth(d, reference) == "better"]
     promoted_worse = [d for d in worse if d["decision"] == "promote"]
     rejected_better = [d for d in better if d["decision"] == "rollback"]
     return {
         "decisions": len(decisions),
         "split": {k: sum(d["decision"] == k for d in decisions) for k in ("promote", "monitor", "rollback")},
-        "truth": {k: sum(d["truth"] == k for d in decisions) for k in ("better", "unclear", "worse")},
+        "truth": {k: sum(_truth(d, reference) == k for d in decisions) for k in ("better", "unclear", "worse")},
         "false_promote_rate": len(promoted_worse) / len(worse) if worse else float("nan"),
         "false_reject_rate": len(rejected_better) / len(better) if better else float("nan"),
-        "eq10_envelope_mean": float(np.mean([d["eq10_envelope"] for d in worse])) if worse else float("nan"),
+        # Eq. 10 bounds the gate's own (stochastic) reference only
+        "eq10_envelope_mean": (
+            float(np.mean([d["eq10_envelope"] for d in worse])) if worse and reference == "stochastic" else float("nan")
+        ),
         "promoted_and_worse": len(promoted_worse),
         "promotions": sum(d["decision"] == "promote" for d in decisions),
     }
@@ -138,41 +213,58 @@ def rates(decisions: list[dict[str, Any]]) -> dict[str, Any]:
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     parser.add_argument("--lanes", nargs="+", default=list(LANES), choices=list(LANES))
+    parser.add_argument("--tasks", nargs="+", default=None, help="sweep task ids to audit instead of --lanes")
     parser.add_argument("--variant", default="nominal", choices=list(VARIANTS))
     parser.add_argument("--seeds", nargs="+", type=int, default=[1, 2, 3])
     parser.add_argument("--audit-seeds", type=int, default=64)
     parser.add_argument("--max-decisions", type=int, default=15, help="decisions re-judged per run (sampled)")
     parser.add_argument("--workers", type=int, default=2)
     parser.add_argument("--budget", type=int, default=None, help="env steps per run (default: the zoo's)")
+    parser.add_argument("--from-step", type=int, default=0, help="sample only decisions at or after this env step")
+    parser.add_argument(
+        "--deterministic-reference", action="store_true", help="judge again with the modes, on the same seeds"
+    )
     parser.add_argument("--out", default="benchmarks/results/gate_audit")
     args = parser.parse_args()
+    if args.tasks is not None and args.budget is None:
+        parser.error("--tasks needs --budget (a task's zoo entry gives no budget the audit can afford)")
+    targets = args.tasks if args.tasks is not None else args.lanes
+    variant = args.variant if args.tasks is None else "task"  # a task id names its shift itself
     os.makedirs(args.out, exist_ok=True)
     summaries, jobs = [], []
-    for lane in args.lanes:
+    for target in targets:
         for seed in args.seeds:
-            path = os.path.join(args.out, f"{lane}-{args.variant}-seed{seed}.json")
+            path = os.path.join(args.out, f"{result_name(target, variant, seed)}.json")
             if os.path.exists(path):
                 with open(path) as fh:
                     summaries.append(json.load(fh))
             else:
-                jobs.append((lane, args.variant, seed, args.audit_seeds, args.max_decisions, args.out, args.budget))
+                jobs.append(
+                    (target, variant, seed, args.audit_seeds, args.max_decisions, args.out, args.budget)
+                    + (args.from_step, args.deterministic_reference)
+                )
     with ProcessPoolExecutor(max_workers=args.workers) as pool:
         for future in as_completed([pool.submit(audit_one, *job) for job in jobs]):
             summaries.append(future.result())
+    where = "tasks" if args.tasks is not None else f"{args.variant} lanes"
+    late = f", decisions from step {args.from_step}" if args.from_step else ""
     lines = [
         f"Gate audit: deployed decisions re-judged on {args.audit_seeds} fresh matched seeds (stochastic, common "
-        f"random numbers), {args.variant} lanes, seeds {args.seeds}",
+        f"random numbers), {where}, seeds {args.seeds}{late}",
         "",
         "| lane | decisions | promote / monitor / rollback | better / unclear / worse | false promote | "
         "Eq. 10 envelope | false reject |",
         "|---|---|---|---|---|---|---|",
     ]
-    for lane in args.lanes:
-        decisions = [d for s in summaries if s["lane"] == lane for d in s["decisions"]]
-        r = rates(decisions)
+    references = REFERENCES if args.deterministic_reference else REFERENCES[:1]
+    for target, reference in ((t, r) for t in targets for r in references):
+        decisions = [d for s in summaries if s["lane"] == target for d in s["decisions"]]
+        r = rates(decisions, reference)
         split, truth = r["split"], r["truth"]
+        name = target if target in LANES else task_name(target)
+        label = name if reference == "stochastic" else f"{name} (deterministic reference)"
         lines.append(
-            f"| {lane} | {r['decisions']} | {split['promote']} / {split['monitor']} / {split['rollback']} | "
+            f"| {label} | {r['decisions']} | {split['promote']} / {split['monitor']} / {split['rollback']} | "
             f"{truth['better']} / {truth['unclear']} / {truth['worse']} | {r['false_promote_rate']:.2f} "
             f"({r['promoted_and_worse']} of {truth['worse']}) | {r['eq10_envelope_mean']:.2f} | "
             f"{r['false_reject_rate']:.2f} |"
