@@ -250,7 +250,8 @@ def main() -> None:
     late = f", decisions from step {args.from_step}" if args.from_step else ""
     lines = [
         f"Gate audit: deployed decisions re-judged on {args.audit_seeds} fresh matched seeds (stochastic, common "
-        f"random numbers), {where}, seeds {args.seeds}{late}",
+        f"random numbers{'; again with deterministic actions' if args.deterministic_reference else ''}), {where}, "
+        f"seeds {args.seeds}{late}",
         "",
         "| lane | decisions | promote / monitor / rollback | better / unclear / worse | false promote | "
         "Eq. 10 envelope | false reject |",
