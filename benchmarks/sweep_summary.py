@@ -132,12 +132,22 @@ def curves(runs: list[dict[str, Any]], every: int) -> str:
     return "\n".join(lines)
 
 
+def selected(run: dict[str, Any], tasks: list[str] | None, seeds: list[int] | None, methods: list[str] | None) -> bool:
+    """Whether a run passes the filters (None: any task, seed or method)."""
+    return (
+        (tasks is None or run["task_name"] in tasks)
+        and (seeds is None or run["seed"] in seeds)
+        and (methods is None or run["method"] in methods)
+    )
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     parser.add_argument("folders", nargs="+", metavar="FOLDER", help="results folders, FOLDER:OLD=NEW renames")
     parser.add_argument("--complete", action="store_true", help="per task, only seeds every method has")
     parser.add_argument("--tasks", nargs="+", metavar="TASK", help="only these tasks (e.g. faucet-open-v3)")
     parser.add_argument("--seeds", nargs="+", type=int, metavar="SEED", help="only these training seeds")
+    parser.add_argument("--methods", nargs="+", metavar="METHOD", help="only these methods (after any renames)")
     parser.add_argument("--held-out", type=int, metavar="N", help="score runs on their first N held-out seeds")
     parser.add_argument("--preset", help="score runs on this evaluation preset (default: each run's primary one)")
     parser.add_argument("--curves", type=int, metavar="STEPS", help="write the training curves in bins of STEPS")
@@ -149,7 +159,7 @@ def main() -> None:
         run
         for source in args.folders
         for run in load_runs(source)
-        if (args.tasks is None or run["task_name"] in args.tasks) and (args.seeds is None or run["seed"] in args.seeds)
+        if selected(run, args.tasks, args.seeds, args.methods)
     ]
     if args.held_out is not None or args.preset is not None:
         runs = [rescored(run, args.held_out, args.preset) for run in runs]

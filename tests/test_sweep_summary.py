@@ -79,3 +79,12 @@ def test_rescored_scores_a_run_on_its_first_held_out_seeds_or_another_preset(swe
         sweep_summary.rescored(run, 0)
     with pytest.raises(SystemExit, match=r"evaluated on \['moderate', 'nominal'\]"):
         sweep_summary.rescored(run, preset="severe")
+
+
+def test_selected_filters_by_task_seed_and_method(sweep_summary):
+    run = {"task_name": "reach-v3", "seed": 2, "method": "core"}
+    assert sweep_summary.selected(run, None, None, None)
+    assert sweep_summary.selected(run, ["reach-v3"], [0, 1, 2], ["core", "core_no_gate"])
+    assert not sweep_summary.selected(run, ["faucet-open-v3"], None, None)
+    assert not sweep_summary.selected(run, None, [0, 1], None)
+    assert not sweep_summary.selected(run, None, None, ["ppo"])
