@@ -16,6 +16,13 @@ the table has finished (a comparison on the same seeds), and the table is writte
 30 seeds sits beside one evaluated on 10 (the matched seeds are the same prefix); ``--preset P`` scores it on
 another of its evaluation presets than the primary one.
 
+``--against METHOD`` adds a second table: per task, each other method's mean and CVaR_40 minus METHOD's on the
+seeds both have, with a paired bootstrap 95% interval of the CVaR_40 difference over those seeds
+(``sb3_core.evidence.stats.delta_cvar_interval``), so that a "not below" can be read with its uncertainty:
+
+    python benchmarks/sweep_summary.py benchmarks/results/metaworld_300k \\
+        --methods core core_no_gate core_separate_gate --complete --against core_separate_gate --out /tmp/floor.md
+
 ``--curves STEPS`` writes the training curves instead: the mean return of the training episodes that ended in
 each bin of STEPS env steps, one column per run (a dash where a run has no episode in the bin):
 
@@ -35,6 +42,7 @@ from typing import Any
 import numpy as np
 
 from sb3_core.common.risk import cvar
+from sb3_core.evidence.stats import delta_cvar_interval
 
 CVAR_ALPHA = 0.4
 
@@ -108,6 +116,36 @@ def summary(runs: list[dict[str, Any]], complete: bool = False) -> str:
     return "\n".join(lines) + "\n"
 
 
+def against(runs: list[dict[str, Any]], baseline: str, complete: bool = False) -> str:
+    """Per task, each other method's mean return and CVaR_40 minus ``baseline``'s, paired by training seed on
+    the seeds both have (with ``complete``, the seeds every method has), and the paired bootstrap 95% interval
+    of the CVaR_40 difference (20,000 resamples of the seed pairs)."""
+    if baseline not in {r["method"] for r in runs}:
+        raise SystemExit(f"--against {baseline!r}: no finished run of that method in the table")
+    methods = sorted({r["method"] for r in runs} - {baseline})
+    lines = [
+        f"| task | method | seeds | mean minus {baseline}'s | CVaR_40 minus {baseline}'s | 95% interval |",
+        "|---|---|---|---|---|---|",
+    ]
+    for task in sorted({r["task_name"] for r in runs}):
+        score = {(r["method"], r["seed"]): r["mean_return"] for r in runs if r["task_name"] == task}
+        every = {s for _, s in score}
+        if complete:
+            every = {s for s in every if all((m, s) in score for m in methods + [baseline])}
+        for method in methods:
+            seeds = sorted(s for s in every if (method, s) in score and (baseline, s) in score)
+            if not seeds:
+                continue
+            ours = np.array([score[method, s] for s in seeds])
+            theirs = np.array([score[baseline, s] for s in seeds])
+            low, high = delta_cvar_interval(ours, theirs, alpha=CVAR_ALPHA)
+            lines.append(
+                f"| {task} | {method} | {', '.join(map(str, seeds))} | {ours.mean() - theirs.mean():+.0f} | "
+                f"{cvar(ours, CVAR_ALPHA) - cvar(theirs, CVAR_ALPHA):+.0f} | [{low:+.0f}, {high:+.0f}] |"
+            )
+    return "\n".join(lines) + "\n"
+
+
 def curves(runs: list[dict[str, Any]], every: int) -> str:
     """Per task, the mean return of the training episodes ending in each bin of ``every`` env steps, one column
     per (method, seed); the bins go as far as the longest run."""
@@ -150,6 +188,7 @@ def main() -> None:
     parser.add_argument("--methods", nargs="+", metavar="METHOD", help="only these methods (after any renames)")
     parser.add_argument("--held-out", type=int, metavar="N", help="score runs on their first N held-out seeds")
     parser.add_argument("--preset", help="score runs on this evaluation preset (default: each run's primary one)")
+    parser.add_argument("--against", metavar="METHOD", help="add each method's differences to this method's")
     parser.add_argument("--curves", type=int, metavar="STEPS", help="write the training curves in bins of STEPS")
     parser.add_argument("--out", help="where to write the table (default: the one folder's summary.md)")
     args = parser.parse_args()
@@ -164,6 +203,8 @@ def main() -> None:
     if args.held_out is not None or args.preset is not None:
         runs = [rescored(run, args.held_out, args.preset) for run in runs]
     table = curves(runs, args.curves) if args.curves is not None else summary(runs, complete=args.complete)
+    if args.against is not None and args.curves is None:
+        table += "\n" + against(runs, args.against, complete=args.complete)
     print(table)
     out = args.out or os.path.join(args.folders[0].partition(":")[0], "summary.md")
     with open(out, "w", encoding="utf-8") as fh:

@@ -88,3 +88,19 @@ def test_selected_filters_by_task_seed_and_method(sweep_summary):
     assert not sweep_summary.selected(run, ["faucet-open-v3"], None, None)
     assert not sweep_summary.selected(run, None, [0, 1], None)
     assert not sweep_summary.selected(run, None, None, ["ppo"])
+
+
+def test_against_gives_paired_differences_and_their_interval(sweep_summary):
+    runs = [_run("core", s, 100.0 + 10.0 * s, [1], [1.0]) for s in range(3)]
+    runs += [_run("base", s, 90.0 + 10.0 * s, [1], [1.0]) for s in range(4)]  # seed 3 has no core partner
+    runs += [_run("other", s, 0.0, [1], [1.0]) for s in (0, 1)]
+    (core_row, other_row) = sweep_summary.against(runs, "base").splitlines()[2:]
+    # core is base + 10 on each shared seed 0-2, so every resample's CVaR_40 difference is +10 too
+    assert core_row == "| reach-v3 | core | 0, 1, 2 | +10 | +10 | [+10, +10] |"
+    # other against base on seeds 0, 1: means 0 vs 95; CVaR_40 of two seeds is the lower one, 0 vs 90
+    assert other_row.startswith("| reach-v3 | other | 0, 1 | -95 | -90 |")
+    # complete: only the seeds every method has (0, 1)
+    (core_row, _) = sweep_summary.against(runs, "base", complete=True).splitlines()[2:]
+    assert core_row == "| reach-v3 | core | 0, 1 | +10 | +10 | [+10, +10] |"
+    with pytest.raises(SystemExit, match="--against 'ppo'"):
+        sweep_summary.against(runs, "ppo")
