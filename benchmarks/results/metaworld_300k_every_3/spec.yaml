@@ -1,0 +1,22 @@
+suite: metaworld-subset
+methods:
+- core
+seeds:
+- 0
+- 1
+- 2
+budget: 300000
+tasks:
+- sb3_core/MetaWorld-button-press-v3-Shift-v0
+- sb3_core/MetaWorld-reach-v3-Shift-v0
+presets:
+- nominal
+- moderate
+- severe
+eval_seeds: 10
+hyperparams: null
+overrides:
+  core:
+    gate_every: 3
+checkpoint_every: 10
+name: metaworld-300k-every-3
