@@ -1,0 +1,23 @@
+suite: metaworld-subset
+methods:
+- core
+seeds:
+- 3
+- 1
+- 0
+- 2
+- 4
+budget: 300000
+tasks:
+- sb3_core/MetaWorld-faucet-open-v3-Shift-v0
+presets:
+- nominal
+- moderate
+- severe
+eval_seeds: 10
+hyperparams: null
+overrides:
+  core:
+    gate_every: 3
+checkpoint_every: 10
+name: metaworld-300k-every-3-faucet
