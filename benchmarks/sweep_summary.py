@@ -86,6 +86,12 @@ def rescored(run: dict[str, Any], n_seeds: int | None = None, preset: str | None
     return scored
 
 
+def shared_seeds(of_task: list[dict[str, Any]], methods: list[str]) -> set[int]:
+    """The seeds of one task's runs that every one of ``methods`` has finished."""
+    finished = {(r["method"], r["seed"]) for r in of_task}
+    return {s for _, s in finished if all((m, s) in finished for m in methods)}
+
+
 def summary(runs: list[dict[str, Any]], complete: bool = False) -> str:
     """The table of ``runs``; with ``complete``, per task only the seeds that every method of the table has."""
     methods = sorted({r["method"] for r in runs})
@@ -96,10 +102,7 @@ def summary(runs: list[dict[str, Any]], complete: bool = False) -> str:
     ]
     for task in sorted({r["task_name"] for r in runs}):
         of_task = [r for r in runs if r["task_name"] == task]
-        seeds = sorted({r["seed"] for r in of_task})
-        if complete:
-            finished = {(r["method"], r["seed"]) for r in of_task}
-            seeds = [s for s in seeds if all((m, s) in finished for m in methods)]
+        seeds = sorted(shared_seeds(of_task, methods) if complete else {r["seed"] for r in of_task})
         for method in methods:
             group = [r for r in of_task if r["method"] == method and r["seed"] in seeds]
             group.sort(key=lambda r: r["seed"])
@@ -128,12 +131,11 @@ def against(runs: list[dict[str, Any]], baseline: str, complete: bool = False) -
         "|---|---|---|---|---|---|",
     ]
     for task in sorted({r["task_name"] for r in runs}):
-        score = {(r["method"], r["seed"]): r["mean_return"] for r in runs if r["task_name"] == task}
-        every = {s for _, s in score}
-        if complete:
-            every = {s for s in every if all((m, s) in score for m in methods + [baseline])}
+        of_task = [r for r in runs if r["task_name"] == task]
+        score = {(r["method"], r["seed"]): r["mean_return"] for r in of_task}
+        every = shared_seeds(of_task, methods + [baseline]) if complete else None
         for method in methods:
-            seeds = sorted(s for s in every if (method, s) in score and (baseline, s) in score)
+            seeds = sorted(s for s in shared_seeds(of_task, [method, baseline]) if every is None or s in every)
             if not seeds:
                 continue
             ours = np.array([score[method, s] for s in seeds])
