@@ -196,6 +196,8 @@ def main() -> None:
     args = parser.parse_args()
     if args.out is None and (len(args.folders) > 1 or args.curves is not None):
         parser.error("several folders, and --curves, need --out")
+    if args.against is not None and args.curves is not None:
+        parser.error("--against compares final scores; it does not apply to --curves")
     runs = [
         run
         for source in args.folders
@@ -205,7 +207,7 @@ def main() -> None:
     if args.held_out is not None or args.preset is not None:
         runs = [rescored(run, args.held_out, args.preset) for run in runs]
     table = curves(runs, args.curves) if args.curves is not None else summary(runs, complete=args.complete)
-    if args.against is not None and args.curves is None:
+    if args.against is not None:
         table += "\n" + against(runs, args.against, complete=args.complete)
     print(table)
     out = args.out or os.path.join(args.folders[0].partition(":")[0], "summary.md")

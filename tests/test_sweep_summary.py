@@ -104,3 +104,11 @@ def test_against_gives_paired_differences_and_their_interval(sweep_summary):
     assert core_row == "| reach-v3 | core | 0, 1 | +10 | +10 | [+10, +10] |"
     with pytest.raises(SystemExit, match="--against 'ppo'"):
         sweep_summary.against(runs, "ppo")
+
+
+def test_against_with_curves_is_refused_with_a_clear_error(sweep_summary, tmp_path, monkeypatch, capsys):
+    argv = ["sweep_summary.py", str(tmp_path), "--curves", "1000", "--against", "core", "--out", "x.md"]
+    monkeypatch.setattr("sys.argv", argv)
+    with pytest.raises(SystemExit):
+        sweep_summary.main()
+    assert "--against compares final scores" in capsys.readouterr().err
