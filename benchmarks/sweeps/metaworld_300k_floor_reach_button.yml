@@ -6,7 +6,7 @@
 #   python -m sb3_core.evidence sweep benchmarks/sweeps/metaworld_300k_floor_reach_button.yml --out benchmarks/results/metaworld_300k --workers 2
 suite: metaworld-subset
 name: metaworld-300k
-methods: [core, core_separate_gate, core_no_gate]
+methods: [core_separate_gate, core_no_gate, core]
 seeds: [0, 1, 2, 3, 4]
 tasks: [sb3_core/MetaWorld-reach-v3-Shift-v0, sb3_core/MetaWorld-button-press-v3-Shift-v0]
 budget: 300000
