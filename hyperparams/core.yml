@@ -146,6 +146,13 @@ sb3_core/MetaWorld-reach-v3-Nominal-v0: &metaworld
   pivot_factor: 0.8
   pivot_min_scale: 0.5
   monitor_mode: 'keep'
+  # The next candidate is the working actor 3 updates after the last decision: two rollouts of every three hold no
+  # pairs, so the working actor acts most training steps (with gate_every 1, 61% of faucet-open's first 16k steps
+  # were theta_k's or a frozen candidate's). Moderate shift, 300k steps, mean / worst seed / CVaR_40 of gate_every
+  # 3 against 1: faucet-open (5 seeds) 4666 / 4534 / 4600 against 4588 / 4285 / 4463, button-press (seeds 0-2)
+  # 4035 / 3548 / 3892 against 3897 / 3614 / 3663, reach (seeds 0-2) 3590 / 3491 / 3540 against 3626 / 3498 / 3586
+  # (benchmarks/sweeps/metaworld_300k_every_3*.yml against the core runs of metaworld_300k)
+  gate_every: 3
 sb3_core/MetaWorld-reach-v3-Shift-v0: *metaworld
 sb3_core/MetaWorld-reach-v3-Shift-Mild-v0: *metaworld
 sb3_core/MetaWorld-reach-v3-Shift-Severe-v0: *metaworld

@@ -399,3 +399,27 @@ def test_code_commit_is_the_checkouts_head_or_empty_outside_one(tmp_path, monkey
     assert sweep.code_commit(str(outside)) == ""
     monkeypatch.setenv("SB3_CORE_COMMIT", "abc")
     assert sweep.code_commit(str(repo)) == "abc"
+
+
+def test_a_key_the_entry_gains_at_its_default_keeps_the_runs_and_another_value_is_refused(tmp_path):
+    import shutil
+
+    from zoo_plugin.registration import hyperparams_dir
+
+    hyperparams = tmp_path / "hyperparams"
+    hyperparams.mkdir()
+    shutil.copy(os.path.join(hyperparams_dir(), "core.yml"), hyperparams / "core.yml")
+    spec = tiny_spec(methods=["core"], hyperparams=str(hyperparams))
+    out = tmp_path / "out"
+    sweep.run_sweep(spec, out, workers=1, stream=open(os.devnull, "w"))
+    entries = yaml.safe_load((hyperparams / "core.yml").read_text())
+    assert "gate_every" not in entries[TASK]
+    # CORE's default pace: the runs trained with it, so resuming skips them
+    entries[TASK]["gate_every"] = 1
+    (hyperparams / "core.yml").write_text(yaml.safe_dump(entries))
+    report = sweep.run_sweep(spec, out, workers=1, stream=open(os.devnull, "w"))
+    assert report.skipped == len(spec.runs()) and not report.ok
+    entries[TASK]["gate_every"] = 3
+    (hyperparams / "core.yml").write_text(yaml.safe_dump(entries))
+    with pytest.raises(SpecError, match=r"gate_every: unset \(the default 1\) -> 3.*use another results folder"):
+        sweep.run_sweep(spec, out, workers=1, stream=open(os.devnull, "w"))

@@ -22,6 +22,7 @@ from __future__ import annotations
 
 import dataclasses
 import difflib
+import inspect
 import json
 import multiprocessing
 import os
@@ -134,12 +135,14 @@ class Method:
 #: the baselines.
 METHODS: dict[str, Method] = {
     "core": Method("core"),
-    "core_no_gate": Method("core", {"gate": False}),
+    # gate_every paces the gate alone: pinned to 1 here so that the ablations' runs do not depend on the pace an
+    # entry sets for the paired gate (MetaWorld's: 3)
+    "core_no_gate": Method("core", {"gate": False, "gate_every": 1}),
     # The first gate design: extra matched gate episodes (capped at 200 steps) after each update
-    "core_separate_gate": Method("core", {"gate_mode": "separate", "gate_horizon": 200}),
+    "core_separate_gate": Method("core", {"gate_mode": "separate", "gate_horizon": 200, "gate_every": 1}),
     "core_no_robust": Method("core", {"robust": False}),
     "core_no_history": Method("core", {"policy": "MlpPolicy"}),
-    "core_no_history_no_gate": Method("core", {"policy": "MlpPolicy", "gate": False}),
+    "core_no_history_no_gate": Method("core", {"policy": "MlpPolicy", "gate": False, "gate_every": 1}),
     "ppo_cvar": Method("ppo_cvar"),
     "trpo_u": Method("trpo_u"),
     "recurrent_ppo": Method("ppo_lstm"),
@@ -958,21 +961,42 @@ def _check_same_spec(spec: SweepSpec, spec_path: str) -> None:
             )
 
 
+def constructor_defaults(algo_class: type) -> dict[str, Any]:
+    """The keyword arguments of ``algo_class``'s constructor that have a default, with that default."""
+    parameters = inspect.signature(algo_class).parameters.values()
+    return {p.name: p.default for p in parameters if p.default is not inspect.Parameter.empty}
+
+
+def _setting(config: Mapping[str, Any], key: str, defaults: Mapping[str, Any]) -> str:
+    """How a config sets ``key``, for an error message: its value, else the constructor's default it falls to."""
+    if key in config:
+        return repr(config[key])
+    return f"unset (the default {defaults[key]!r})" if key in defaults else "unset"
+
+
 def _check_same_config(
     run: RunSpec, previous: Mapping[str, Any], results_dir: str, resolved: ResolvedEntry | None = None
 ) -> None:
     """A finished run is skipped only if the spec still gives it the hyperparameters it was trained with: an edited
-    hyperparameter file leaves the spec as it was, and resuming would mix the two settings in one table.
+    hyperparameter file leaves the spec as it was, and resuming would mix the two settings in one table. A key
+    the entry gained since the run is no change where its value is the constructor's default.
 
     :param resolved: the run's entry when the caller has resolved it already (None: resolved here)
     """
     if previous.get("status") != "ok" or previous.get("config") is None:
         return
-    now = _json_safe((resolved or resolve_run(run)).hyperparams)
-    before = previous["config"]
+    resolved = resolved or resolve_run(run)
+    now = _json_safe(resolved.hyperparams)
+    before = dict(previous["config"])
+    # A key the entry gained since the run, set to the constructor's default, is what the run ran with
+    defaults = constructor_defaults(resolved.algo_class)
+    for key in set(now) - set(before):
+        if key in defaults and _json_safe({key: defaults[key]})[key] == now[key]:
+            before[key] = now[key]
     changed = sorted(key for key in set(now) | set(before) if now.get(key) != before.get(key))
     if changed:
-        detail = ", ".join(f"{key}: {before.get(key)!r} -> {now.get(key)!r}" for key in changed)
+        shown = [f"{key}: {_setting(before, key, defaults)} -> {_setting(now, key, defaults)}" for key in changed]
+        detail = ", ".join(shown)
         raise SpecError(
             f"{result_path(results_dir, run.run_id)} was trained with other hyperparameters than the spec gives it "
             f"now ({detail}); use another results folder"
