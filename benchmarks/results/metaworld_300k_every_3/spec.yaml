@@ -5,6 +5,8 @@ seeds:
 - 0
 - 1
 - 2
+- 3
+- 4
 budget: 300000
 tasks:
 - sb3_core/MetaWorld-button-press-v3-Shift-v0
