@@ -10,6 +10,7 @@ import subprocess
 import sys
 import time
 import warnings
+from pathlib import Path
 
 import pytest
 import yaml
@@ -184,21 +185,27 @@ def test_resuming_into_another_sweeps_folder_is_refused(tmp_path):
         sweep.run_sweep(tiny_spec(methods=["ppo"], budget=1024), tmp_path, workers=1)
 
 
-def test_resuming_after_the_hyperparameter_file_changed_is_refused(tmp_path):
+def _swept_with_a_copy_of(algo: str, tmp_path) -> tuple[SweepSpec, Path, Path]:
+    """A tiny sweep of ``algo`` run on a copy of its hyperparameter file: the spec, the copy and the results."""
     import shutil
 
     from zoo_plugin.registration import hyperparams_dir
 
     hyperparams = tmp_path / "hyperparams"
     hyperparams.mkdir()
-    shutil.copy(os.path.join(hyperparams_dir(), "ppo.yml"), hyperparams / "ppo.yml")
-    spec = tiny_spec(methods=["ppo"], hyperparams=str(hyperparams))
+    shutil.copy(os.path.join(hyperparams_dir(), f"{algo}.yml"), hyperparams / f"{algo}.yml")
+    spec = tiny_spec(methods=[algo], hyperparams=str(hyperparams))
     out = tmp_path / "out"
     sweep.run_sweep(spec, out, workers=1, stream=open(os.devnull, "w"))
-    entries = yaml.safe_load((hyperparams / "ppo.yml").read_text())
+    return spec, hyperparams / f"{algo}.yml", out
+
+
+def test_resuming_after_the_hyperparameter_file_changed_is_refused(tmp_path):
+    spec, path, out = _swept_with_a_copy_of("ppo", tmp_path)
+    entries = yaml.safe_load(path.read_text())
     trained_with = entries[TASK]["learning_rate"]
     entries[TASK]["learning_rate"] = "lin_3e-4"
-    (hyperparams / "ppo.yml").write_text(yaml.safe_dump(entries))
+    path.write_text(yaml.safe_dump(entries))
     # The spec is the same, so only the runs' own records can tell the two settings apart
     with pytest.raises(SpecError, match=rf"learning_rate: {trained_with!r} -> 'lin_3e-4'.*use another results folder"):
         sweep.run_sweep(spec, out, workers=1, stream=open(os.devnull, "w"))
@@ -402,24 +409,15 @@ def test_code_commit_is_the_checkouts_head_or_empty_outside_one(tmp_path, monkey
 
 
 def test_a_key_the_entry_gains_at_its_default_keeps_the_runs_and_another_value_is_refused(tmp_path):
-    import shutil
-
-    from zoo_plugin.registration import hyperparams_dir
-
-    hyperparams = tmp_path / "hyperparams"
-    hyperparams.mkdir()
-    shutil.copy(os.path.join(hyperparams_dir(), "core.yml"), hyperparams / "core.yml")
-    spec = tiny_spec(methods=["core"], hyperparams=str(hyperparams))
-    out = tmp_path / "out"
-    sweep.run_sweep(spec, out, workers=1, stream=open(os.devnull, "w"))
-    entries = yaml.safe_load((hyperparams / "core.yml").read_text())
+    spec, path, out = _swept_with_a_copy_of("core", tmp_path)
+    entries = yaml.safe_load(path.read_text())
     assert "gate_every" not in entries[TASK]
     # CORE's default pace: the runs trained with it, so resuming skips them
     entries[TASK]["gate_every"] = 1
-    (hyperparams / "core.yml").write_text(yaml.safe_dump(entries))
+    path.write_text(yaml.safe_dump(entries))
     report = sweep.run_sweep(spec, out, workers=1, stream=open(os.devnull, "w"))
     assert report.skipped == len(spec.runs()) and not report.ok
     entries[TASK]["gate_every"] = 3
-    (hyperparams / "core.yml").write_text(yaml.safe_dump(entries))
+    path.write_text(yaml.safe_dump(entries))
     with pytest.raises(SpecError, match=r"gate_every: unset \(the default 1\) -> 3.*use another results folder"):
         sweep.run_sweep(spec, out, workers=1, stream=open(os.devnull, "w"))
