@@ -22,7 +22,6 @@ from __future__ import annotations
 
 import dataclasses
 import difflib
-import inspect
 import json
 import multiprocessing
 import os
@@ -961,12 +960,6 @@ def _check_same_spec(spec: SweepSpec, spec_path: str) -> None:
             )
 
 
-def constructor_defaults(algo_class: type) -> dict[str, Any]:
-    """The keyword arguments of ``algo_class``'s constructor that have a default, with that default."""
-    parameters = inspect.signature(algo_class).parameters.values()
-    return {p.name: p.default for p in parameters if p.default is not inspect.Parameter.empty}
-
-
 def _setting(config: Mapping[str, Any], key: str, defaults: Mapping[str, Any]) -> str:
     """How a config sets ``key``, for an error message: its value, else the constructor's default it falls to."""
     if key in config:
@@ -983,15 +976,18 @@ def _check_same_config(
 
     :param resolved: the run's entry when the caller has resolved it already (None: resolved here)
     """
+    from zoo_plugin.validation import constructor_parameters
+
     if previous.get("status") != "ok" or previous.get("config") is None:
         return
     resolved = resolved or resolve_run(run)
     now = _json_safe(resolved.hyperparams)
     before = dict(previous["config"])
     # A key the entry gained since the run, set to the constructor's default, is what the run ran with
-    defaults = constructor_defaults(resolved.algo_class)
+    parameters = constructor_parameters(resolved.algo_class).values()
+    defaults = {p.name: p.default for p in parameters if p.default is not p.empty}
     for key in set(now) - set(before):
-        if key in defaults and _json_safe({key: defaults[key]})[key] == now[key]:
+        if key in defaults and _json_safe(defaults[key]) == now[key]:
             before[key] = now[key]
     changed = sorted(key for key in set(now) | set(before) if now.get(key) != before.get(key))
     if changed:
