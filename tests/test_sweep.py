@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import contextlib
 import io
 import json
 import os
@@ -236,6 +237,52 @@ def test_worker_that_dies_is_recorded_as_failed(tmp_path):
     record = json.loads((tmp_path / "runs" / f"{runs[0].run_id}.json").read_text())
     assert record["status"] == "failed" and record["error"]["type"] == "WorkerDied"
     assert "exited with code 3" in record["error"]["message"]
+
+
+_SLEEPING_WORKER = """
+import os, time
+def sleep_forever(run, results_dir):
+    with open(os.path.join(results_dir, "worker.pid"), "w") as fh:
+        fh.write(str(os.getpid()))
+    time.sleep(600)
+"""
+
+_SWEEP_OF_ONE_SLEEPING_RUN = """
+import json, os, sys
+from sb3_core.evidence import sweep
+from sleeping_worker import sleep_forever
+if __name__ == "__main__":
+    results_dir, spec = sys.argv[1], json.loads(sys.argv[2])
+    runs = sweep.SweepSpec.from_dict(spec).runs()
+    report = sweep.SweepReport(results_dir, total=1, skipped=0)
+    progress = sweep._Progress(1, 0, 1, open(os.devnull, "w"))
+    sweep._run_local(runs, results_dir, 1, progress, report, target=sleep_forever)
+"""
+
+
+def test_terminated_sweep_stops_its_workers(tmp_path):
+    # kill (SIGTERM) on the sweep alone, as a scheduler stops a job: a worker left running would go on training
+    # beside the runs of a resumed sweep
+    (tmp_path / "sleeping_worker.py").write_text(_SLEEPING_WORKER)
+    (tmp_path / "sweep_of_one.py").write_text(_SWEEP_OF_ONE_SLEEPING_RUN)
+    env = {**os.environ, "PYTHONPATH": str(tmp_path)}
+    spec = json.dumps({**TINY, "methods": ["ppo"]})
+    process = subprocess.Popen([sys.executable, str(tmp_path / "sweep_of_one.py"), str(tmp_path), spec], env=env)
+    pid_file = tmp_path / "worker.pid"
+    deadline = time.time() + 60
+    while not (pid_file.is_file() and pid_file.read_text()) and time.time() < deadline:
+        time.sleep(0.1)
+    assert pid_file.is_file(), "the worker did not start in 60 s"
+    worker = int(pid_file.read_text())
+    process.send_signal(signal.SIGTERM)
+    try:
+        assert process.wait(timeout=30) == 128 + signal.SIGTERM
+        # the worker was the sweep's child: once reaped it is gone, and signal 0 finds no such process
+        with pytest.raises(ProcessLookupError):
+            os.kill(worker, 0)
+    finally:
+        with contextlib.suppress(ProcessLookupError):
+            os.kill(worker, signal.SIGKILL)
 
 
 def test_killed_sweep_resumes_without_redoing_finished_runs(tmp_path):

@@ -27,8 +27,10 @@ import multiprocessing
 import os
 import platform
 import shutil
+import signal
 import sys
 import tempfile
+import threading
 import time
 import traceback
 import warnings
@@ -1012,10 +1014,17 @@ def _run_local(
     report: SweepReport,
     target: Callable[[RunSpec, str], None] = _run_in_child,
 ) -> None:
-    """One fresh process per run (spawned: no state leaks between runs), ``workers`` at a time."""
+    """One fresh process per run (spawned: no state leaks between runs), ``workers`` at a time.
+
+    SIGTERM (``kill``, a scheduler's stop) ends the sweep as Ctrl-C does, through the ``finally`` that stops the
+    workers. By default it ends this process alone: its workers trained on, and a sweep resumed in the same folder
+    ran their runs a second time beside them.
+    """
     context = multiprocessing.get_context("spawn")
     pending = list(todo)
     running: dict[Any, RunSpec] = {}
+    on_main_thread = threading.current_thread() is threading.main_thread()
+    previous_handler = signal.signal(signal.SIGTERM, _exit_on_signal) if on_main_thread else None
     try:
         while pending or running:
             while pending and len(running) < workers:
@@ -1042,6 +1051,12 @@ def _run_local(
             process.join(timeout=10)
             if process.is_alive():
                 process.kill()
+        if on_main_thread:
+            signal.signal(signal.SIGTERM, previous_handler)
+
+
+def _exit_on_signal(signum: int, frame: Any) -> None:
+    raise SystemExit(128 + signum)
 
 
 def _died_record(run: RunSpec, message: str) -> dict[str, Any]:
