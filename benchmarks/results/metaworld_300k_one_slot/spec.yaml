@@ -1,0 +1,23 @@
+suite: metaworld-subset
+methods:
+- core
+seeds:
+- 3
+- 4
+- 0
+- 1
+- 2
+budget: 300000
+tasks:
+- sb3_core/MetaWorld-button-press-v3-Shift-v0
+presets:
+- nominal
+- moderate
+- severe
+eval_seeds: 10
+hyperparams: null
+overrides:
+  core:
+    gate_pair_slots: 1
+checkpoint_every: 10
+name: metaworld-300k-one-slot
