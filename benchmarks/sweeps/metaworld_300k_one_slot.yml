@@ -5,14 +5,16 @@
 # 3706 (benchmarks/results/metaworld_300k_every_3/curves_button-press_seeds_3_4.md). One pair slot
 # (gate_pair_slots: 1) keeps two of the four envs on the working actor while pairs run: a decision takes four
 # windows instead of two, and the paired share of the data falls from about a half to about a third. Seeds 3-4
-# (the two that failed) run first, then seeds 0-2; the partners are the no-gate and separate-gate runs of
-# benchmarks/results/metaworld_300k (the same held-out matched seeds).
+# of button-press (the two that failed) ran first, then its seeds 0-1; then the three tasks seed by seed, from
+# seed 2, so that the variant is judged on the whole subset. The partners are the no-gate and separate-gate runs
+# of benchmarks/results/metaworld_300k, and the two-slot block's runs of metaworld_300k_every_3 and
+# metaworld_300k_every_3_faucet (the same held-out matched seeds).
 #   python -m sb3_core.evidence sweep benchmarks/sweeps/metaworld_300k_one_slot.yml --out benchmarks/results/metaworld_300k_one_slot --workers 2
 suite: metaworld-subset
 name: metaworld-300k-one-slot
 methods: [core]
-seeds: [3, 4, 0, 1, 2]
-tasks: [sb3_core/MetaWorld-button-press-v3-Shift-v0]
+seeds: [2, 3, 4, 0, 1]
+tasks: [sb3_core/MetaWorld-button-press-v3-Shift-v0, sb3_core/MetaWorld-faucet-open-v3-Shift-v0, sb3_core/MetaWorld-reach-v3-Shift-v0]
 budget: 300000
 overrides:
   core: {gate_pair_slots: 1}
