@@ -2,14 +2,16 @@ suite: metaworld-subset
 methods:
 - core
 seeds:
+- 2
 - 3
 - 4
 - 0
 - 1
-- 2
 budget: 300000
 tasks:
 - sb3_core/MetaWorld-button-press-v3-Shift-v0
+- sb3_core/MetaWorld-faucet-open-v3-Shift-v0
+- sb3_core/MetaWorld-reach-v3-Shift-v0
 presets:
 - nominal
 - moderate
