@@ -239,18 +239,15 @@ def test_worker_that_dies_is_recorded_as_failed(tmp_path):
     assert "exited with code 3" in record["error"]["message"]
 
 
-_SLEEPING_WORKER = """
-import os, time
+_SWEEP_OF_ONE_SLEEPING_RUN = """
+import json, os, sys, time
+from sb3_core.evidence import sweep
+
 def sleep_forever(run, results_dir):
     with open(os.path.join(results_dir, "worker.pid"), "w") as fh:
         fh.write(str(os.getpid()))
     time.sleep(600)
-"""
 
-_SWEEP_OF_ONE_SLEEPING_RUN = """
-import json, os, sys
-from sb3_core.evidence import sweep
-from sleeping_worker import sleep_forever
 if __name__ == "__main__":
     results_dir, spec = sys.argv[1], json.loads(sys.argv[2])
     runs = sweep.SweepSpec.from_dict(spec).runs()
@@ -263,11 +260,9 @@ if __name__ == "__main__":
 def test_terminated_sweep_stops_its_workers(tmp_path):
     # kill (SIGTERM) on the sweep alone, as a scheduler stops a job: a worker left running would go on training
     # beside the runs of a resumed sweep
-    (tmp_path / "sleeping_worker.py").write_text(_SLEEPING_WORKER)
     (tmp_path / "sweep_of_one.py").write_text(_SWEEP_OF_ONE_SLEEPING_RUN)
-    env = {**os.environ, "PYTHONPATH": str(tmp_path)}
     spec = json.dumps({**TINY, "methods": ["ppo"]})
-    process = subprocess.Popen([sys.executable, str(tmp_path / "sweep_of_one.py"), str(tmp_path), spec], env=env)
+    process = subprocess.Popen([sys.executable, str(tmp_path / "sweep_of_one.py"), str(tmp_path), spec])
     pid_file = tmp_path / "worker.pid"
     deadline = time.time() + 60
     while not (pid_file.is_file() and pid_file.read_text()) and time.time() < deadline:
