@@ -599,6 +599,20 @@ def test_the_final_decision_takes_gate_final_pairs(monkeypatch: pytest.MonkeyPat
         CORE("MlpLstmPolicy", LANE, gate_final_pairs=1)
 
 
+def test_a_scoring_horizon_shortens_the_final_decision(monkeypatch: pytest.MonkeyPatch) -> None:
+    # As in the first final-decision test, with gate_horizon=50 (windows not cut): in training, the pair's
+    # policies act the first 50 steps of each 200-step episode and the working actor the other 150; the final
+    # decision's windows are the gate's alone and end at the horizon: one window, 50 steps x 4 envs
+    _spy_final_decision(monkeypatch)
+    model, recorder = _pendulum_pairs(256, 2, gate_final_budget=1.0, gate_horizon=50, gate_kwargs=ALWAYS_PROMOTE)
+    assert [(r.decision, r.final, r.n_pairs, r.gate_env_steps) for r in recorder.records] == [
+        ("promote", False, 2, 0),
+        ("promote", True, 2, 200),
+    ]
+    assert model.total_gate_env_steps == 200 and model.num_timesteps == 2 * 256 * 4 + 200
+    assert model.longest_scored_episode == 50
+
+
 @pytest.mark.parametrize("deterministic", [True, False])
 def test_deterministic_final_pairs_score_what_the_matched_evaluation_scores(deterministic: bool) -> None:
     # Promoted, the model ends on the working actor the final pairs judged. With deterministic final pairs, its
