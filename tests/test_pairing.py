@@ -583,34 +583,36 @@ def test_final_decision_judges_the_last_update_on_pairs_of_its_own(monkeypatch: 
     assert model._candidate is None and model._pairs is not None and model._pairs.n_complete == 0
 
 
-def test_the_final_decision_takes_gate_final_pairs(monkeypatch: pytest.MonkeyPatch) -> None:
-    # As above, but the final decision needs four pairs: two windows of the two slots, 2 x 200 steps x 4 envs,
-    # while the decisions of training keep n_seeds = 2
+@pytest.mark.parametrize(
+    "settings, final_pairs, gate_steps, scored_length",
+    [
+        # The final decision needs four pairs: two windows of the two slots, 2 x 200 steps x 4 envs, while the
+        # decisions of training keep n_seeds = 2
+        (dict(gate_final_pairs=4), 4, 1600, 200),
+        # A scoring horizon of 50 (windows not cut): in training, the pair's policies act the first 50 steps of
+        # each 200-step episode and the working actor the rest; the final decision's windows are the gate's
+        # alone and end at the horizon: one window, 50 steps x 4 envs
+        (dict(gate_horizon=50), 2, 200, 50),
+    ],
+)
+def test_the_final_decisions_windows(
+    monkeypatch: pytest.MonkeyPatch, settings: dict, final_pairs: int, gate_steps: int, scored_length: int
+) -> None:
     _spy_final_decision(monkeypatch)
-    model, recorder = _pendulum_pairs(256, 2, gate_final_budget=1.0, gate_final_pairs=4, gate_kwargs=ALWAYS_PROMOTE)
+    model, recorder = _pendulum_pairs(256, 2, gate_final_budget=1.0, gate_kwargs=ALWAYS_PROMOTE, **settings)
     assert [(r.decision, r.final, r.n_pairs, r.gate_env_steps) for r in recorder.records] == [
         ("promote", False, 2, 0),
-        ("promote", True, 4, 1600),
+        ("promote", True, final_pairs, gate_steps),
     ]
-    assert model.total_gate_env_steps == 1600 and model.num_timesteps == 2 * 256 * 4 + 1600
+    assert model.total_gate_env_steps == gate_steps and model.num_timesteps == 2 * 256 * 4 + gate_steps
+    assert model.longest_scored_episode == scored_length
     # The next learn()'s decisions need n_seeds pairs again
-    assert model._pairs is not None and model._pairs.quota == 2 and model._final_quota() == 4
+    assert model._pairs is not None and model._pairs.quota == 2 and model._final_quota() == final_pairs
+
+
+def test_gate_final_pairs_must_be_two_or_more() -> None:
     with pytest.raises(ValueError, match="gate_final_pairs must be an integer >= 2"):
         CORE("MlpLstmPolicy", LANE, gate_final_pairs=1)
-
-
-def test_a_scoring_horizon_shortens_the_final_decision(monkeypatch: pytest.MonkeyPatch) -> None:
-    # As in the first final-decision test, with gate_horizon=50 (windows not cut): in training, the pair's
-    # policies act the first 50 steps of each 200-step episode and the working actor the other 150; the final
-    # decision's windows are the gate's alone and end at the horizon: one window, 50 steps x 4 envs
-    _spy_final_decision(monkeypatch)
-    model, recorder = _pendulum_pairs(256, 2, gate_final_budget=1.0, gate_horizon=50, gate_kwargs=ALWAYS_PROMOTE)
-    assert [(r.decision, r.final, r.n_pairs, r.gate_env_steps) for r in recorder.records] == [
-        ("promote", False, 2, 0),
-        ("promote", True, 2, 200),
-    ]
-    assert model.total_gate_env_steps == 200 and model.num_timesteps == 2 * 256 * 4 + 200
-    assert model.longest_scored_episode == 50
 
 
 @pytest.mark.parametrize("deterministic", [True, False])
