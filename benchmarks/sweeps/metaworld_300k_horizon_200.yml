@@ -6,7 +6,7 @@
 # the working actor runs the remaining 300, and the next matched reset waits for the episodes' ends, so a decision
 # takes as many rollouts as before and the paired share of the data falls from about a half to about a fifth.
 # The final decision scores 200-step pairs too (1,600 env steps instead of 4,000). The first 200 steps of a kept
-# button-press policy's episodes track their whole return: over eight kept models and ten starts, the
+# button-press policy's episodes track their whole return: over nine kept models and ten starts, the
 # correlation of the policy means is 0.93 (deterministic) and 0.95 (stochastic), 0.84 and 0.90 at 150 steps.
 # Seeds outermost, the three tasks each, from seed 0. The partners are the block's runs of
 # metaworld_300k_every_3 and metaworld_300k_every_3_faucet, and the no-gate and separate-gate runs of
