@@ -451,24 +451,25 @@ def test_trial_callback_evaluates_core_at_the_end(gate: bool) -> None:
 # ------------------------------------------------------------------------------------------------- README
 
 
-def readme_commands() -> list[str]:
-    """Short-budget ``train`` / ``enjoy`` commands of the README (lines with ``-n`` up to 5000 steps)."""
-    readme = REPO / "README.md"
-    commands = []
-    for line in readme.read_text().splitlines() if readme.is_file() else []:
-        line = line.strip()
-        for prefix in ("sb3-core-zoo ", "python -m zoo_plugin "):
-            if not line.startswith(prefix):
-                continue
-            words = shlex.split(line[len(prefix) :], comments=True)
-            if words[0] in ("train", "enjoy") and "-n" in words and int(words[words.index("-n") + 1]) <= 5000:
-                commands.append(line)
+def documented_commands() -> list[str]:
+    """Short-budget ``train`` / ``enjoy`` commands of docs/zoo.md and the README (lines with ``-n`` up to 5000
+    steps), in docs/zoo.md's order (train before enjoy and the continued run); the README's are a subset."""
+    commands: list[str] = []
+    for doc in (REPO / "docs" / "zoo.md", REPO / "README.md"):
+        for line in doc.read_text().splitlines() if doc.is_file() else []:
+            line = line.strip()
+            for prefix in ("sb3-core-zoo ", "python -m zoo_plugin "):
+                if not line.startswith(prefix) or line in commands:
+                    continue
+                words = shlex.split(line[len(prefix) :], comments=True)
+                if words[0] in ("train", "enjoy") and "-n" in words and int(words[words.index("-n") + 1]) <= 5000:
+                    commands.append(line)
     return commands
 
 
-def test_readme_commands_work_as_written(tmp_path: Path) -> None:
-    commands = readme_commands()
-    # The README documents train, enjoy and continue (-i) for the three algorithms and the zoo's ppo_lstm
+def test_documented_commands_work_as_written(tmp_path: Path) -> None:
+    commands = documented_commands()
+    # docs/zoo.md documents train, enjoy and continue (-i) for the three algorithms and the zoo's ppo_lstm
     assert len(commands) >= 8, commands
     bin_dir = str(Path(sys.executable).parent)
     environment = {**os.environ, "PATH": bin_dir + os.pathsep + os.environ.get("PATH", "")}
