@@ -29,6 +29,10 @@ each bin of STEPS env steps, one column per run (a dash where a run has no episo
     python benchmarks/sweep_summary.py benchmarks/results/metaworld_gate_own_noise:core=block \\
         benchmarks/results/metaworld_gate_faucet_every_3 --tasks faucet-open-v3 --seeds 1 --curves 20000 \\
         --out /tmp/curves.md
+
+``--figures DIR`` also draws, per task, every method's training curves (mean over seeds with a 95% CI band,
+``sb3_core.evidence.figures.learning_curves``) and the gate timeline of ``--timeline METHOD``'s lowest seed
+(``figures.gate_timeline``), as PNGs in DIR: the report's figures for a comparison across folders.
 """
 
 from __future__ import annotations
@@ -61,6 +65,7 @@ def load_runs(source: str) -> list[dict[str, Any]]:
             continue
         if rename and run["method"] == old:
             run["method"] = new
+        run["results_dir"] = folder  # where its gate log's relative path starts
         runs.append(run)
     return runs
 
@@ -172,6 +177,31 @@ def curves(runs: list[dict[str, Any]], every: int) -> str:
     return "\n".join(lines)
 
 
+def draw_figures(runs: list[dict[str, Any]], out_dir: str, timeline_method: str) -> list[str]:
+    """Per task, the training curves of every method and the gate timeline of ``timeline_method``'s lowest seed,
+    written to ``out_dir``: the paths written."""
+    from sb3_core.common.callbacks import read_gate_log
+    from sb3_core.evidence import figures
+
+    os.makedirs(out_dir, exist_ok=True)
+    written = []
+    for task in sorted({r["task_name"] for r in runs}):
+        of_task = sorted((r for r in runs if r["task_name"] == task), key=lambda r: (r["method"], r["seed"]))
+        per_method: dict[str, list[tuple[Any, Any]]] = {}
+        for run in of_task:
+            per_method.setdefault(run["method"], []).append((run["curve"]["timesteps"], run["curve"]["mean_return"]))
+        path = os.path.join(out_dir, f"curves_{task}.png")
+        written.append(str(figures.learning_curves(per_method, path, f"{task}: training episodes")))
+        gated = [r for r in of_task if r["method"] == timeline_method and r.get("gate_log")]
+        if gated:
+            run = gated[0]
+            records = read_gate_log(os.path.join(run["results_dir"], run["gate_log"]))
+            path = os.path.join(out_dir, f"gate_timeline_{task}.png")
+            title = f"{task}: the gate of {timeline_method}, seed {run['seed']}"
+            written.append(str(figures.gate_timeline(records, path, title)))
+    return written
+
+
 def selected(run: dict[str, Any], tasks: list[str] | None, seeds: list[int] | None, methods: list[str] | None) -> bool:
     """Whether a run passes the filters (None: any task, seed or method)."""
     return (
@@ -193,6 +223,8 @@ def main() -> None:
     parser.add_argument("--against", metavar="METHOD", help="add each method's differences to this method's")
     parser.add_argument("--curves", type=int, metavar="STEPS", help="write the training curves in bins of STEPS")
     parser.add_argument("--out", help="where to write the table (default: the one folder's summary.md)")
+    parser.add_argument("--figures", metavar="DIR", help="also draw training curves and a gate timeline per task")
+    parser.add_argument("--timeline", default="core", metavar="METHOD", help="whose gate --figures draws (core)")
     args = parser.parse_args()
     if args.out is None and (len(args.folders) > 1 or args.curves is not None):
         parser.error("several folders, and --curves, need --out")
@@ -213,6 +245,9 @@ def main() -> None:
     out = args.out or os.path.join(args.folders[0].partition(":")[0], "summary.md")
     with open(out, "w", encoding="utf-8") as fh:
         fh.write(table)
+    if args.figures is not None:
+        for path in draw_figures(runs, args.figures, args.timeline):
+            print(f"wrote {path}")
 
 
 if __name__ == "__main__":

@@ -1,6 +1,7 @@
 """benchmarks/sweep_summary.py: the per-seed table and the binned training curves of a results folder."""
 
 import json
+from pathlib import Path
 
 import pytest
 from benchmark_scripts import load_benchmark
@@ -112,3 +113,21 @@ def test_against_with_curves_is_refused_with_a_clear_error(sweep_summary, tmp_pa
     with pytest.raises(SystemExit):
         sweep_summary.main()
     assert "--against compares final scores" in capsys.readouterr().err
+
+
+def test_figures_draw_each_tasks_curves_and_the_lowest_seeds_gate_timeline(sweep_summary, tmp_path):
+    (tmp_path / "runs").mkdir()
+    for seed in (1, 0):
+        record = {**_run("core", seed, 0.0, [100, 200, 300], [1.0, 2.0, 3.0]), "gate_log": f"runs/g{seed}.jsonl"}
+        (tmp_path / "runs" / f"reach-v3__core__seed{seed}.json").write_text(json.dumps(record))
+        decision = {"iteration": 3, "decision": "promote", "observed_score": 1.0, "tau_yellow": -1.0, "tau_green": 0.0}
+        (tmp_path / "runs" / f"g{seed}.jsonl").write_text(json.dumps(decision) + "\n")
+    (tmp_path / "runs" / "g1.jsonl").unlink()  # only the lowest seed's log is read
+    runs = sweep_summary.load_runs(str(tmp_path))
+    written = sweep_summary.draw_figures(runs, str(tmp_path / "figures"), "core")
+    assert [p.rsplit("/", 1)[1] for p in written] == ["curves_reach-v3.png", "gate_timeline_reach-v3.png"]
+    assert all(Path(p).stat().st_size > 0 for p in written)
+    # No run of the timeline's method: the curves alone
+    assert [p.rsplit("/", 1)[1] for p in sweep_summary.draw_figures(runs, str(tmp_path / "f2"), "block")] == [
+        "curves_reach-v3.png"
+    ]
