@@ -153,6 +153,13 @@ sb3_core/MetaWorld-reach-v3-Nominal-v0: &metaworld
   # 4035 / 3548 / 3892 against 3897 / 3614 / 3663, reach (seeds 0-2) 3590 / 3491 / 3540 against 3626 / 3498 / 3586
   # (benchmarks/sweeps/metaworld_300k_every_3*.yml against the core runs of metaworld_300k)
   gate_every: 3
+  # theta_k and the frozen candidate act the first 200 steps of a pair's 500-step episodes (windows not cut), the
+  # working actor the rest: its share of button-press's first 49k steps rises from 51% to 81%. The first 200 steps'
+  # return tracks the whole episode's (r = 0.93 over nine kept policies, benchmarks/scoring_horizon.py). Moderate
+  # shift, 300k steps, 5 seeds, mean / worst seed / CVaR_40 against whole episodes: button-press 4143 / 3951 / 3977
+  # against 3713 / 3006 / 3230, faucet-open 4709 / 4655 / 4685 against 4666 / 4534 / 4600, reach 3617 / 3388 / 3478
+  # against 3550 / 3402 / 3447 (benchmarks/sweeps/metaworld_300k_horizon_200.yml)
+  gate_horizon: 200
 sb3_core/MetaWorld-reach-v3-Shift-v0: *metaworld
 sb3_core/MetaWorld-reach-v3-Shift-Mild-v0: *metaworld
 sb3_core/MetaWorld-reach-v3-Shift-Severe-v0: *metaworld
