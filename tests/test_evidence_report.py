@@ -11,7 +11,7 @@ import pytest
 from scipy import stats as scipy_stats
 from test_calibrate import write_gate_log
 
-from sb3_core.evidence.report import load_runs, main, run_score, write_report
+from sb3_core.evidence.report import load_runs, load_sources, main, run_score, write_report
 
 PRESETS = ("nominal", "moderate", "severe")
 PRESET_OFFSET = {"nominal": 20.0, "moderate": 0.0, "severe": -30.0}
@@ -274,3 +274,37 @@ def test_learning_curve_band_is_the_t_interval_of_the_mean() -> None:
     # one seed: no band
     _, _, half_one, n_one = _mean_ci_on_grid([([0, 10], [0.0, 10.0])])
     assert n_one == 1 and not half_one.any()
+
+
+def test_joined_folders_rename_filter_and_read_each_gate_log_from_its_folder(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    # Folder A: a stale CORE and PPO; folder B: the CORE that the comparison is about, with its gate logs
+    old, new = tmp_path / "a", tmp_path / "b"
+    for seed, score in enumerate(SCORES_A["ppo"]):
+        write_run(old, "PendulumNoVel", "ppo", seed, score)
+        write_run(old, "PendulumNoVel", "core", seed, score - 100.0)
+    for seed, score in enumerate(SCORES_A["core"]):
+        write_run(new, "PendulumNoVel", "core", seed, score)
+    runset = load_sources([f"{old}:core=core_old", new], methods=["core", "ppo"])
+    assert sorted({(r["method"], Path(r["results_dir"]).name) for r in runset.ok}) == [("core", "b"), ("ppo", "a")]
+    assert runset.results_dir == old and runset.joined == [str(new)]
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        path = write_report(f"{old}:core=core_old", tmp_path / "out", reps=200, join=[new], methods=["core", "ppo"])
+    md = path.read_text()
+    # The same hand-computed figures as the one-folder report: CORE's seeds are B's, the stale ones left out;
+    # one comparison in the family, so Holm leaves p = 2/16 as it is
+    assert "| CORE | 4 | -115.0 | -130.0 | -125.0 |" in md and "core_old" not in md
+    assert "| CORE - PPO | 4 | +40.0 | +40.0 | +40.0 | +78.0 | 0.1250 | 0.1250 | +4.899 | not significant |" in md
+    assert f"Joined: `{new}`." in md
+    assert (tmp_path / "out" / "gate_timeline_PendulumNoVel.png").is_file()  # B's gate log, read from B
+
+    # The same (task, method, seed) in two folders, and a bad rename: clear errors, exit status 2 from the CLI
+    with pytest.raises(ValueError, match=r"PendulumNoVel.*'core', 0\) is in both"):
+        load_sources([old, new])
+    assert main([str(old), "--join", str(new), "--out", str(tmp_path / "x")]) == 2
+    assert "rename one (FOLDER:OLD=NEW)" in capsys.readouterr().err
+    with pytest.raises(ValueError, match="FOLDER:OLD=NEW"):
+        load_sources([f"{old}:core"])

@@ -10,6 +10,10 @@ matrix, the ablations and their interaction residual; then the aggregate over ta
 budget-parity audit, the calibration of c_u and c_0 per task, the gate audit (``--gate-audit DIR``), the failed
 runs, and the versions and configuration of the runs.
 
+``--join FOLDER ...`` adds the runs of other results folders, for methods that ran in sweeps of their own, and
+``FOLDER:OLD=NEW`` reads a folder's method OLD as NEW; ``--methods`` keeps only the methods named (after the
+renames). A (task, method, seed) found in two folders is an error.
+
 A per-seed score is one run's ``mean_return`` (metric ``"return"``) or ``success_rate`` (``"success"``): the
 mean over the held-out evaluation episodes of the primary shift preset. Runs are paired across methods by
 ``(task, seed)``; every run of a sweep uses the same evaluation seeds.
@@ -70,6 +74,7 @@ class RunSet:
         failed: runs with any other status (their ``error`` says why).
         unreadable: ``(path, reason)`` of files that are not valid run JSON.
         spec_text: ``spec.yaml`` verbatim, if present.
+        joined: the sources read beside ``results_dir`` (``load_sources``), as given.
     """
 
     results_dir: Path
@@ -77,6 +82,7 @@ class RunSet:
     failed: list[dict[str, Any]] = field(default_factory=list)
     unreadable: list[tuple[str, str]] = field(default_factory=list)
     spec_text: str | None = None
+    joined: list[str] = field(default_factory=list)
 
 
 def load_runs(results_dir: str | os.PathLike[str]) -> RunSet:
@@ -253,10 +259,69 @@ def _scenario(task: _Task, metric: str) -> tuple[dict[str, dict[str, float]], li
     return matrix, known + [p for p in order if p not in known]
 
 
+def parse_source(source: str | os.PathLike[str]) -> tuple[Path, str | None, str | None]:
+    """``FOLDER`` or ``FOLDER:OLD=NEW`` (method OLD of that folder read as NEW): ``(folder, old, new)``."""
+    text = os.fspath(source)
+    folder, sep, rename = text.partition(":")
+    if not sep:
+        return Path(folder), None, None
+    old, _, new = rename.partition("=")
+    if not (old and new):
+        raise ValueError(f"{text!r}: a renamed source is FOLDER:OLD=NEW")
+    return Path(folder), old, new
+
+
+def load_sources(sources: Sequence[str | os.PathLike[str]], methods: Sequence[str] | None = None) -> RunSet:
+    """The runs of several results folders as one set, for a comparison whose methods ran in separate sweeps.
+
+    Each source is ``FOLDER`` or ``FOLDER:OLD=NEW``; ``methods`` (after the renames) keeps only those methods. The
+    first folder is the set's own (its spec and the report's default output); each run remembers the folder it
+    came from, where its gate log lies.
+
+    Raises:
+        FileNotFoundError: a folder has no ``runs/``.
+        ValueError: a bad rename, or the same (task, method, seed) in two folders (rename one or filter it out).
+    """
+    if not sources:
+        raise ValueError("no results folder given")
+    keep = set(methods) if methods is not None else None
+    merged: RunSet | None = None
+    origin: dict[tuple[str, str, int], Path] = {}
+    for source in sources:
+        folder, old, new = parse_source(source)
+        runset = load_runs(folder)
+        for run in [*runset.ok, *runset.failed]:
+            if old is not None and run["method"] == old:
+                run["method"] = new
+            run["results_dir"] = str(folder)
+        ok = [run for run in runset.ok if keep is None or run["method"] in keep]
+        failed = [run for run in runset.failed if keep is None or run["method"] in keep]
+        for run in ok:
+            key = (str(run["task"]), str(run["method"]), int(run["seed"]))
+            if key in origin:
+                raise ValueError(
+                    f"run {key} is in both {origin[key]} and {folder}: rename one (FOLDER:OLD=NEW) or leave its "
+                    "method out"
+                )
+            origin[key] = folder
+        if merged is None:
+            merged = RunSet(results_dir=folder, ok=ok, failed=failed, unreadable=runset.unreadable)
+            merged.spec_text = runset.spec_text
+        else:
+            merged.ok += ok
+            merged.failed += failed
+            merged.unreadable += runset.unreadable
+            merged.joined.append(os.fspath(source))
+    assert merged is not None
+    merged.ok.sort(key=lambda r: (str(r["task"]), str(r["method"]), int(r["seed"])))
+    return merged
+
+
 def _gate_log_path(results_dir: Path, run: Mapping[str, Any]) -> Path | None:
     """The run's gate log, when it names one and the file is there."""
     rel = run.get("gate_log")
-    path = results_dir / str(rel) if rel else None
+    folder = Path(run["results_dir"]) if run.get("results_dir") else results_dir  # a joined folder's run
+    path = folder / str(rel) if rel else None
     return path if path is not None and path.is_file() else None
 
 
@@ -287,7 +352,8 @@ def _header_lines(
     md: list[str] = [f"# Evidence report: {root.name}", ""]
     md += [
         f"- Results folder: `{root}`; {len(runset.ok)} ok runs, {len(runset.failed)} failed, "
-        f"{len(runset.unreadable)} unreadable files; {len(tasks)} task(s).",
+        f"{len(runset.unreadable)} unreadable files; {len(tasks)} task(s)."
+        + (f" Joined: {', '.join(f'`{s}`' for s in runset.joined)}." if runset.joined else ""),
         f"- Per-seed score: the run's `{'mean_return' if metric == 'return' else 'success_rate'}` (mean over its "
         "held-out evaluation episodes under the primary shift preset). Higher is better.",
         "- Worst = the lowest seed; CVaR_40 = mean of the lowest ceil(0.4 n) seeds; CI95 = Student-t interval "
@@ -1041,11 +1107,13 @@ def write_report(
     seed: int = 0,
     budget_tolerance: float = 0.05,
     gate_audit: str | os.PathLike[str] | None = None,
+    join: Sequence[str | os.PathLike[str]] = (),
+    methods: Sequence[str] | None = None,
 ) -> Path:
     """Write ``<out_dir>/report.md`` and its PNG figures for the runs of ``results_dir``; return the path.
 
     Args:
-        results_dir: a results folder (``runs/*.json``).
+        results_dir: a results folder (``runs/*.json``), or ``FOLDER:OLD=NEW`` to read its method OLD as NEW.
         out_dir: where to write (default ``results_dir/report``).
         metric: ``"return"`` (mean_return) or ``"success"`` (success_rate) as the per-seed score.
         reference: the method every other is compared with (``reference - method``).
@@ -1054,13 +1122,16 @@ def write_report(
         seed: seed of those bootstraps.
         budget_tolerance: the budget-parity audit's PASS threshold on the relative step spread.
         gate_audit: a folder written by ``benchmarks/gate_audit.py``; its ``summary.md`` goes into the report.
+        join: more results folders (each ``FOLDER`` or ``FOLDER:OLD=NEW``) whose runs join the comparison: a
+            method that ran in a sweep of its own beside the others (``load_sources``).
+        methods: only these methods (after the renames); None: every method.
     """
     if metric not in METRICS:
         raise ValueError(f"metric must be one of {METRICS}, got {metric!r}")
-    root = Path(results_dir)
+    root = parse_source(results_dir)[0]
+    runset = load_sources([results_dir, *join], methods)
     out = Path(out_dir) if out_dir is not None else root / "report"
     out.mkdir(parents=True, exist_ok=True)
-    runset = load_runs(root)
     tasks, score_notes = _tasks(runset.ok, metric)
     md = _header_lines(root, runset, tasks, score_notes, metric, reference, lam)
     comparisons, holm_of = _reference_comparisons(tasks, reference, lam)
@@ -1077,13 +1148,21 @@ def write_report(
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    """``python -m sb3_core.evidence report RESULTS_DIR [--out DIR] [--metric return|success] [--reference core]
-    [--lam 0.95] [--gate-audit DIR]``."""
+    """``python -m sb3_core.evidence report RESULTS_DIR [--join FOLDER ...] [--methods M ...] [--out DIR]
+    [--metric return|success] [--reference core] [--lam 0.95] [--gate-audit DIR]``."""
     parser = argparse.ArgumentParser(
         prog="python -m sb3_core.evidence report",
         description="Write report.md and figures (PNG) for a results folder of the sweep runner.",
     )
-    parser.add_argument("results_dir", help="results folder (with runs/*.json)")
+    parser.add_argument("results_dir", help="results folder (with runs/*.json); FOLDER:OLD=NEW renames a method")
+    parser.add_argument(
+        "--join",
+        nargs="+",
+        default=[],
+        metavar="FOLDER",
+        help="more results folders (FOLDER or FOLDER:OLD=NEW) whose runs join the comparison",
+    )
+    parser.add_argument("--methods", nargs="+", default=None, help="only these methods (after any renames)")
     parser.add_argument("--out", default=None, help="output folder (default: RESULTS_DIR/report)")
     parser.add_argument("--metric", choices=METRICS, default="return", help="per-seed score (default: return)")
     parser.add_argument("--reference", default="core", help="method compared with every other (default: core)")
@@ -1106,8 +1185,10 @@ def main(argv: Sequence[str] | None = None) -> int:
             reps=args.reps,
             seed=args.seed,
             gate_audit=args.gate_audit,
+            join=args.join,
+            methods=args.methods,
         )
-    except FileNotFoundError as exc:
+    except (FileNotFoundError, ValueError) as exc:
         print(f"report: error: {exc}", file=sys.stderr)
         return 2
     print(f"wrote {path}")
