@@ -11,6 +11,8 @@
 # Seeds outermost, the three tasks each, from seed 0. The partners are the block's runs of
 # metaworld_300k_every_3 and metaworld_300k_every_3_faucet, and the no-gate and separate-gate runs of
 # metaworld_300k (the same held-out matched seeds).
+# Adopted after the five seeds: hyperparams/core.yml's MetaWorld block now sets gate_horizon 200 (docs/results.md,
+# "A 200-step scoring horizon: adopted"), so the override below restates the block.
 #   python -m sb3_core.evidence sweep benchmarks/sweeps/metaworld_300k_horizon_200.yml --out benchmarks/results/metaworld_300k_horizon_200 --workers 2
 suite: metaworld-subset
 name: metaworld-300k-horizon-200
