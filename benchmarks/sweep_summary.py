@@ -46,26 +46,28 @@ from typing import Any
 import numpy as np
 
 from sb3_core.common.risk import cvar
+from sb3_core.evidence.report import parse_source
 from sb3_core.evidence.stats import delta_cvar_interval
 
 CVAR_ALPHA = 0.4
 
 
 def load_runs(source: str) -> list[dict[str, Any]]:
-    """The finished runs of a results folder, ``FOLDER`` or ``FOLDER:OLD=NEW`` (method OLD renamed NEW)."""
-    folder, _, rename = source.partition(":")
-    old, _, new = rename.partition("=")
-    if rename and not (old and new):
-        raise SystemExit(f"{source!r}: a rename is FOLDER:OLD=NEW")
+    """The finished runs of a results folder, ``FOLDER`` or ``FOLDER:OLD=NEW`` (method OLD renamed NEW), parsed as
+    the evidence report parses its sources (``sb3_core.evidence.report.parse_source``)."""
+    try:
+        folder, old, new = parse_source(source)
+    except ValueError as exc:
+        raise SystemExit(str(exc)) from None
     runs = []
     for path in sorted(glob.glob(os.path.join(folder, "runs", "*.json"))):
         with open(path, encoding="utf-8") as fh:
             run = json.load(fh)
         if run.get("status") != "ok":
             continue
-        if rename and run["method"] == old:
+        if old is not None and run["method"] == old:
             run["method"] = new
-        run["results_dir"] = folder  # where its gate log's relative path starts
+        run["results_dir"] = str(folder)  # where its gate log's relative path starts
         runs.append(run)
     return runs
 
