@@ -243,38 +243,58 @@ _SWEEP_OF_ONE_SLEEPING_RUN = """
 import json, os, sys, time
 from sb3_core.evidence import sweep
 
-def sleep_forever(run, results_dir):
+def sleep_forever(run, folder):
+    # folder: the results folder (local pool) or the run's checkpoint folder inside it (Ray)
+    results_dir = folder if os.path.isdir(os.path.join(folder, "runs")) else os.path.dirname(os.path.dirname(folder))
     with open(os.path.join(results_dir, "worker.pid"), "w") as fh:
         fh.write(str(os.getpid()))
     time.sleep(600)
 
 if __name__ == "__main__":
-    results_dir, spec = sys.argv[1], json.loads(sys.argv[2])
+    backend, results_dir, spec = sys.argv[1], sys.argv[2], json.loads(sys.argv[3])
+    os.makedirs(os.path.join(results_dir, "runs"))
     runs = sweep.SweepSpec.from_dict(spec).runs()
     report = sweep.SweepReport(results_dir, total=1, skipped=0)
     progress = sweep._Progress(1, 0, 1, open(os.devnull, "w"))
-    sweep._run_local(runs, results_dir, 1, progress, report, target=sleep_forever)
+    if backend == "local":
+        sweep._run_local(runs, results_dir, 1, progress, report, target=sleep_forever)
+    else:
+        sweep._run_ray(runs, results_dir, 1, None, progress, report, task=sleep_forever)
 """
 
 
-def test_terminated_sweep_stops_its_workers(tmp_path):
+def _process_exists(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    return True
+
+
+@pytest.mark.parametrize("backend", ["local", "ray"])
+def test_terminated_sweep_stops_its_workers(tmp_path, backend):
     # kill (SIGTERM) on the sweep alone, as a scheduler stops a job: a worker left running would go on training
     # beside the runs of a resumed sweep
+    if backend == "ray":
+        pytest.importorskip("ray")
     (tmp_path / "sweep_of_one.py").write_text(_SWEEP_OF_ONE_SLEEPING_RUN)
     spec = json.dumps({**TINY, "methods": ["ppo"]})
-    process = subprocess.Popen([sys.executable, str(tmp_path / "sweep_of_one.py"), str(tmp_path), spec])
+    process = subprocess.Popen([sys.executable, str(tmp_path / "sweep_of_one.py"), backend, str(tmp_path), spec])
     pid_file = tmp_path / "worker.pid"
-    deadline = time.time() + 60
+    deadline = time.time() + 120
     while not (pid_file.is_file() and pid_file.read_text()) and time.time() < deadline:
         time.sleep(0.1)
-    assert pid_file.is_file(), "the worker did not start in 60 s"
+    assert pid_file.is_file(), "the worker did not start in 120 s"
     worker = int(pid_file.read_text())
     process.send_signal(signal.SIGTERM)
     try:
-        assert process.wait(timeout=30) == 128 + signal.SIGTERM
-        # the worker was the sweep's child: once reaped it is gone, and signal 0 finds no such process
-        with pytest.raises(ProcessLookupError):
-            os.kill(worker, 0)
+        assert process.wait(timeout=60) == 128 + signal.SIGTERM
+        # A local worker is the sweep's child, reaped before the sweep exits; a Ray worker is the raylet's, gone
+        # once Ray has shut down (it may take the kernel a moment to reap it)
+        deadline = time.time() + 30
+        while _process_exists(worker) and time.time() < deadline:
+            time.sleep(0.1)
+        assert not _process_exists(worker)
     finally:
         with contextlib.suppress(ProcessLookupError):
             os.kill(worker, signal.SIGKILL)

@@ -20,6 +20,7 @@ that crashes, even by a signal, is recorded as failed and the others go on) and 
 
 from __future__ import annotations
 
+import contextlib
 import dataclasses
 import difflib
 import json
@@ -34,7 +35,7 @@ import threading
 import time
 import traceback
 import warnings
-from collections.abc import Callable, Iterable, Mapping, Sequence
+from collections.abc import Callable, Iterable, Iterator, Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
@@ -1023,40 +1024,65 @@ def _run_local(
     context = multiprocessing.get_context("spawn")
     pending = list(todo)
     running: dict[Any, RunSpec] = {}
-    on_main_thread = threading.current_thread() is threading.main_thread()
-    previous_handler = signal.signal(signal.SIGTERM, _exit_on_signal) if on_main_thread else None
+    with _sigterm_exits():
+        try:
+            while pending or running:
+                while pending and len(running) < workers:
+                    run = pending.pop(0)
+                    process = context.Process(target=target, args=(run, results_dir), name=run.run_id)
+                    process.start()
+                    running[process] = run
+                time.sleep(0.2)
+                for process in [p for p in running if not p.is_alive()]:
+                    run = running.pop(process)
+                    process.join()
+                    record = read_result(result_path(results_dir, run.run_id))
+                    if record is None:
+                        # The child died before writing (a signal, os._exit, out of memory): say so in the result
+                        record = _died_record(
+                            run, f"worker process exited with code {process.exitcode} before writing its result"
+                        )
+                        write_result(results_dir, record)
+                    _record(report, progress, record)
+        finally:
+            _stop_processes(running)
+
+
+def _stop_processes(running: Mapping[Any, RunSpec]) -> None:
+    for process in running:
+        process.terminate()
+    for process in running:
+        process.join(timeout=10)
+        if process.is_alive():
+            process.kill()
+
+
+@contextlib.contextmanager
+def _sigterm_exits() -> Iterator[None]:
+    """SIGTERM raises ``SystemExit(128 + 15)`` inside the block, so its ``finally`` clauses stop the workers.
+
+    Python's default for SIGTERM ends the process at once, cleanup skipped. Off the main thread a handler cannot be
+    set, and the block runs with the default.
+    """
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    received: list[int] = []
+
+    def exit_on_signal(signum: int, frame: Any) -> None:
+        received.append(signum)
+        raise SystemExit(128 + signum)
+
+    previous = signal.signal(signal.SIGTERM, exit_on_signal)
     try:
-        while pending or running:
-            while pending and len(running) < workers:
-                run = pending.pop(0)
-                process = context.Process(target=target, args=(run, results_dir), name=run.run_id)
-                process.start()
-                running[process] = run
-            time.sleep(0.2)
-            for process in [p for p in running if not p.is_alive()]:
-                run = running.pop(process)
-                process.join()
-                record = read_result(result_path(results_dir, run.run_id))
-                if record is None:
-                    # The child died before writing (a signal, os._exit, out of memory): say so in the result
-                    record = _died_record(
-                        run, f"worker process exited with code {process.exitcode} before writing its result"
-                    )
-                    write_result(results_dir, record)
-                _record(report, progress, record)
+        yield
+    except SystemExit as error:
+        # ray.wait turns the handler's SystemExit into a SystemExit(1) of its own: exit with the signal's status
+        if received and error.code != 128 + received[0]:
+            raise SystemExit(128 + received[0]) from error
+        raise
     finally:
-        for process in running:
-            process.terminate()
-        for process in running:
-            process.join(timeout=10)
-            if process.is_alive():
-                process.kill()
-        if on_main_thread:
-            signal.signal(signal.SIGTERM, previous_handler)
-
-
-def _exit_on_signal(signum: int, frame: Any) -> None:
-    raise SystemExit(128 + signum)
+        signal.signal(signal.SIGTERM, previous)
 
 
 def _died_record(run: RunSpec, message: str) -> dict[str, Any]:
@@ -1070,8 +1096,14 @@ def _run_ray(
     address: str | None,
     progress: _Progress,
     report: SweepReport,
+    task: Callable[[RunSpec, str], dict[str, Any]] = _ray_task,
 ) -> None:
-    """One Ray task per run; the driver writes the results (workers of a cluster need no shared disk)."""
+    """One Ray task per run; the driver writes the results (workers of a cluster need no shared disk).
+
+    SIGTERM ends the sweep as in the local pool, with status 128 + 15: the tasks not yet collected are cancelled
+    (their workers killed) and a Ray started here is shut down, so no run trains on beside a resumed sweep. Ray's
+    own handler, which ``ray.init`` sets, would exit with status 1 and leave the cleanup to Ray's driver-exit path.
+    """
     try:
         import ray
     except ImportError as error:
@@ -1083,20 +1115,25 @@ def _run_ray(
             ray.init(num_cpus=workers, include_dashboard=False, log_to_driver=False)
         else:
             ray.init(address=address, log_to_driver=False)
+    remaining: list[Any] = []
     try:
-        remote = ray.remote(num_cpus=1, max_retries=0)(_ray_task)
-        futures = {remote.remote(run, checkpoint_path(results_dir, run.run_id)): run for run in todo}
-        remaining = list(futures)
-        while remaining:
-            ready, remaining = ray.wait(remaining, num_returns=1)
-            run = futures[ready[0]]
-            try:
-                record = ray.get(ready[0])
-            except Exception as error:  # noqa: BLE001  (a crashed worker is a failed run)
-                record = _died_record(run, f"Ray task failed: {type(error).__name__}: {error}")
-            write_result(results_dir, record)
-            _record(report, progress, {k: v for k, v in record.items() if k != "_gate_log_lines"})
+        # Set after ray.init, which replaces the process's SIGTERM handler with its own
+        with _sigterm_exits():
+            remote = ray.remote(num_cpus=1, max_retries=0)(task)
+            futures = {remote.remote(run, checkpoint_path(results_dir, run.run_id)): run for run in todo}
+            remaining = list(futures)
+            while remaining:
+                ready, remaining = ray.wait(remaining, num_returns=1)
+                run = futures[ready[0]]
+                try:
+                    record = ray.get(ready[0])
+                except Exception as error:  # noqa: BLE001  (a crashed worker is a failed run)
+                    record = _died_record(run, f"Ray task failed: {type(error).__name__}: {error}")
+                write_result(results_dir, record)
+                _record(report, progress, {k: v for k, v in record.items() if k != "_gate_log_lines"})
     finally:
+        for future in remaining:
+            ray.cancel(future, force=True)
         if started_here:
             ray.shutdown()
 
