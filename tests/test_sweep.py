@@ -374,11 +374,32 @@ def test_ray_backend_writes_the_same_results_as_the_local_pool(tmp_path):
     assert (tmp_path / "ray" / log).read_text() == (tmp_path / "local" / log).read_text()
 
 
-def test_cli_dry_run_lists_runs(tmp_path, capsys):
+def test_cli_dry_run_lists_each_runs_state_in_the_results_folder(tmp_path, capsys):
     path = write_spec(tmp_path / "spec.yml", methods=["core", "ppo"], seeds=2)
-    assert sweep.main([path, "--out", str(tmp_path / "out"), "--dry-run"]) == 0
+    out = tmp_path / "out"
+    assert sweep.main([path, "--out", str(out), "--dry-run"]) == 0
     lines = capsys.readouterr().out.splitlines()
-    assert lines[-1] == "4 runs" and "PendulumNoVel__core__seed1" in lines
+    assert lines[-1] == f"4 runs: 0 done, 0 failed, 4 to do (0 from a checkpoint); results in {out}"
+    assert lines[0].split() == ["PendulumNoVel__core__seed0", "to", "do"]
+
+    runs = {run.run_id: run for run in SweepSpec.from_file(path).runs()}
+    sweep.write_result(
+        out, {**sweep._new_record(runs["PendulumNoVel__core__seed0"]), "status": "ok", "mean_return": -812.34}
+    )
+    sweep.write_result(
+        out, {**sweep._new_record(runs["PendulumNoVel__ppo__seed0"]), "error": {"type": "ValueError", "message": "x"}}
+    )
+    (Path(sweep.checkpoint_path(out, "PendulumNoVel__core__seed1")) / "checkpoint_000000002048").mkdir(parents=True)
+    assert sweep.main([path, "--out", str(out), "--dry-run"]) == 0
+    states = {line.split()[0]: " ".join(line.split()[1:]) for line in capsys.readouterr().out.splitlines()[:-1]}
+    assert states == {
+        "PendulumNoVel__core__seed0": "done, mean return -812.3",
+        "PendulumNoVel__ppo__seed0": "failed, ValueError",
+        "PendulumNoVel__core__seed1": "to do, resumes from a checkpoint at 2048 env steps",
+        "PendulumNoVel__ppo__seed1": "to do",
+    }
+    # nothing ran and nothing was written: a dry run leaves the folder as it was
+    assert not (out / "spec.yaml").exists()
 
 
 def test_evidence_cli_lists_commands(capsys):

@@ -1138,6 +1138,23 @@ def _run_ray(
             ray.shutdown()
 
 
+def run_state(results_dir: str | os.PathLike[str], run: RunSpec) -> str:
+    """Where a run of a sweep stands in ``results_dir``: ``done`` (with its mean return), ``failed`` (with the
+    error's type), ``to do, resumes from a checkpoint at N env steps`` or ``to do``."""
+    from sb3_core.common.checkpoints import list_checkpoints
+
+    record = read_result(result_path(results_dir, run.run_id))
+    if record is not None and record.get("status") == "ok":
+        return f"done, mean return {record['mean_return']:.1f}"
+    if record is not None:
+        return f"failed, {(record.get('error') or {}).get('type', 'no error recorded')}"
+    checkpoints = list_checkpoints(checkpoint_path(results_dir, run.run_id))
+    if checkpoints:
+        steps = int(checkpoints[0].name.split("_")[-1])
+        return f"to do, resumes from a checkpoint at {steps} env steps"
+    return "to do"
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     import argparse
 
@@ -1151,7 +1168,11 @@ def main(argv: Sequence[str] | None = None) -> int:
     parser.add_argument("--workers", type=int, default=None, help="parallel runs (default: the cores)")
     parser.add_argument("--address", default=None, help="Ray cluster address (backend ray)")
     parser.add_argument("--retry-failed", action="store_true", help="run failed runs again")
-    parser.add_argument("--dry-run", action="store_true", help="list the runs and check their hyperparameters")
+    parser.add_argument(
+        "--dry-run",
+        action="store_true",
+        help="check the runs' hyperparameters and list each run's state in --out (done, failed, to do); run nothing",
+    )
     args = parser.parse_args(argv)
     try:
         spec = SweepSpec.from_file(args.spec)
@@ -1162,9 +1183,17 @@ def main(argv: Sequence[str] | None = None) -> int:
         print(f"error: {error}", file=sys.stderr)
         return 2
     if args.dry_run:
-        for run in runs:
-            print(run.run_id)
-        print(f"{len(runs)} runs")
+        states = [run_state(args.out, run) for run in runs]
+        width = max(len(run.run_id) for run in runs)
+        for run, state in zip(runs, states, strict=True):
+            print(f"{run.run_id:<{width}}  {state}")
+        done = sum(state.startswith("done") for state in states)
+        failed = sum(state.startswith("failed") for state in states)
+        resumable = sum("checkpoint" in state for state in states)
+        print(
+            f"{len(runs)} runs: {done} done, {failed} failed, {len(runs) - done - failed} to do "
+            f"({resumable} from a checkpoint); results in {args.out}"
+        )
         return 0
     report = run_sweep(spec, args.out, args.backend, args.workers, args.address, args.retry_failed)
     return 0 if not report.failed else 1
