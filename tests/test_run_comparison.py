@@ -1,0 +1,62 @@
+"""benchmarks/run_comparison.sh: the paper's comparison queue, run with a stand-in for Python."""
+
+import os
+import stat
+import subprocess
+from pathlib import Path
+
+SCRIPT = Path(__file__).resolve().parents[1] / "benchmarks" / "run_comparison.sh"
+
+# Records each call; the exit status of a call whose arguments contain $FAIL_ON is $FAIL_STATUS
+_STAND_IN = """#!/usr/bin/env bash
+echo "$*" >> "$CALLS"
+case "$*" in *"$FAIL_ON"*) exit "$FAIL_STATUS";; esac
+exit 0
+"""
+
+
+def _queue(tmp_path: Path, fail_on: str, fail_status: int) -> tuple[int, list[str]]:
+    stand_in = tmp_path / "python"
+    stand_in.write_text(_STAND_IN)
+    stand_in.chmod(stand_in.stat().st_mode | stat.S_IXUSR)
+    calls = tmp_path / "calls.txt"
+    env = {
+        **os.environ,
+        "PYTHON": str(stand_in),
+        "RESULTS": str(tmp_path / "results"),
+        "WORKERS": "3",
+        "CALLS": str(calls),
+        "FAIL_ON": fail_on,
+        "FAIL_STATUS": str(fail_status),
+    }
+    rc = subprocess.run(["bash", str(SCRIPT)], env=env, capture_output=True, timeout=60).returncode
+    return rc, calls.read_text().splitlines()
+
+
+def test_the_queue_runs_every_sweep_then_the_reports(tmp_path):
+    rc, calls = _queue(tmp_path, fail_on="no call has this", fail_status=1)
+    assert rc == 0
+    sweeps = [c.split()[3] for c in calls if c.split()[:3] == ["-m", "sb3_core.evidence", "sweep"]]
+    assert [Path(s).name for s in sweeps] == [
+        "metaworld_300k_horizon_200.yml",
+        "metaworld_300k_baselines.yml",
+        "fast_tuned.yml",
+        "fast_cartpole_tuned.yml",
+        "fast_lane_settings.yml",
+        "fast_cartpole_lane_settings.yml",
+    ]
+    assert all(Path(s).is_file() for s in sweeps)  # every spec the queue names exists
+    assert f"--out {tmp_path}/results/fast_tuned --workers 3" in calls[2]
+    reports = [c for c in calls if c.split()[:3] == ["-m", "sb3_core.evidence", "report"]]
+    assert len(reports) == 5 and len(calls) == 11
+    assert f"--join {tmp_path}/results/metaworld_300k_horizon_200" in reports[0]
+
+
+def test_a_failed_sweep_lets_the_queue_go_on_and_exit_1(tmp_path):
+    rc, calls = _queue(tmp_path, fail_on="fast_tuned.yml", fail_status=1)
+    assert rc == 1 and len(calls) == 11
+
+
+def test_a_sweep_stopped_by_a_signal_stops_the_queue(tmp_path):
+    rc, calls = _queue(tmp_path, fail_on="fast_tuned.yml", fail_status=143)
+    assert rc == 143 and len(calls) == 3  # nothing after the stopped sweep
