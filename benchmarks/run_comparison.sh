@@ -39,11 +39,15 @@ sweep fast_cartpole_tuned fast_cartpole_tuned
 sweep fast_lane_settings fast_lane_settings
 sweep fast_cartpole_lane_settings fast_cartpole_lane_settings
 
+# Each report with the gate audit of its settings where one was run (benchmarks/gate_audit.py): MetaWorld's of
+# faucet-open (the block before the scoring horizon), the lanes' at their hand-set settings; none at the tuned ones
 run "$python" -m sb3_core.evidence report "$results/metaworld_300k:core=core_gate_every_1" \
     --join "$results/metaworld_300k_horizon_200" \
     --methods core core_no_gate core_separate_gate ppo_cvar trpo_u ppo recurrent_ppo \
-    --out "$results/metaworld_300k/report"
-for folder in fast_tuned fast_cartpole_tuned fast_lane_settings fast_cartpole_lane_settings; do
-    run "$python" -m sb3_core.evidence report "$results/$folder"
-done
+    --gate-audit "$results/gate_audit_metaworld_faucet" --out "$results/metaworld_300k/report"
+run "$python" -m sb3_core.evidence report "$results/fast_tuned"
+run "$python" -m sb3_core.evidence report "$results/fast_cartpole_tuned"
+run "$python" -m sb3_core.evidence report "$results/fast_lane_settings" \
+    --gate-audit "$results/gate_audit_pendulum_moderate_own_noise"
+run "$python" -m sb3_core.evidence report "$results/fast_cartpole_lane_settings" --gate-audit "$results/gate_audit_moderate"
 exit "$status"

@@ -50,6 +50,11 @@ def test_the_queue_runs_every_sweep_then_the_reports(tmp_path):
     reports = [c for c in calls if c.split()[:3] == ["-m", "sb3_core.evidence", "report"]]
     assert len(reports) == 5 and len(calls) == 11
     assert f"--join {tmp_path}/results/metaworld_300k_horizon_200" in reports[0]
+    audits = [c.split("--gate-audit ")[1].split()[0] for c in reports if "--gate-audit" in c]
+    # the audits the reports name are committed folders with a summary
+    results = Path(__file__).resolve().parents[1] / "benchmarks" / "results"
+    assert len(audits) == 3
+    assert all((results / Path(a).name / "summary.md").is_file() for a in audits)
 
 
 def test_a_failed_sweep_lets_the_queue_go_on_and_exit_1(tmp_path):

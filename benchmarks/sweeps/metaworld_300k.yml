@@ -10,7 +10,7 @@
 # metaworld_300k_horizon_200.yml, and the baselines run alone with metaworld_300k_baselines.yml; the report joins
 # them:
 #   python -m sb3_core.evidence sweep benchmarks/sweeps/metaworld_300k_baselines.yml --out benchmarks/results/metaworld_300k --workers 2
-#   python -m sb3_core.evidence report benchmarks/results/metaworld_300k:core=core_gate_every_1 --join benchmarks/results/metaworld_300k_horizon_200 --methods core core_no_gate core_separate_gate ppo_cvar trpo_u ppo recurrent_ppo --out benchmarks/results/metaworld_300k/report
+#   python -m sb3_core.evidence report benchmarks/results/metaworld_300k:core=core_gate_every_1 --join benchmarks/results/metaworld_300k_horizon_200 --methods core core_no_gate core_separate_gate ppo_cvar trpo_u ppo recurrent_ppo --gate-audit benchmarks/results/gate_audit_metaworld_faucet --out benchmarks/results/metaworld_300k/report
 suite: metaworld-subset
 name: metaworld-300k
 methods: [core, core_no_gate, core_separate_gate, ppo_cvar, trpo_u, ppo, recurrent_ppo]
