@@ -39,6 +39,7 @@ ALPHA = 0.4
 class FinalRow:
     """One run: its final gate record and the held-out scores of its two policies."""
 
+    folder: str  # the results folder's name
     task: str
     method: str
     seed: int
@@ -83,6 +84,7 @@ def score_runs(folder: str, methods: Sequence[str], stream: Any) -> list[FinalRo
             )
         rows.append(
             FinalRow(
+                folder=os.path.basename(os.path.normpath(folder)),
                 task=task_name(run.task),
                 method=run.method,
                 seed=run.seed,
@@ -110,13 +112,22 @@ def cells(values: Sequence[float]) -> str:
 
 
 def tables(rows: Sequence[FinalRow]) -> str:
+    """Markdown: one row per run, then per task and method (and folder, where the rows come from several) the
+    mean / worst seed / CVaR_40 of both endings."""
+    by_folder = len({r.folder for r in rows}) > 1
+    folder_head, folder_rule = ("folder | ", "---|") if by_folder else ("", "")
+
+    def folder_cell(folder: str) -> str:
+        return f"{folder} | " if by_folder else ""
+
     lines = [
-        "| task | method | seed | final decision | committed (scored) | last update | difference |",
-        "|---|---|---|---|---|---|---|",
+        f"| {folder_head}task | method | seed | final decision | committed (scored) | last update | difference |",
+        f"|{folder_rule}---|---|---|---|---|---|---|",
     ]
-    for r in sorted(rows, key=lambda r: (r.task, r.method, r.seed)):
+    for r in sorted(rows, key=lambda r: (r.folder, r.task, r.method, r.seed)):
         lines.append(
-            f"| {r.task} | {r.method} | {r.seed} | {r.decision}{' (same policy)' if r.same_policy else ''} | "
+            f"| {folder_cell(r.folder)}{r.task} | {r.method} | {r.seed} | "
+            f"{r.decision}{' (same policy)' if r.same_policy else ''} | "
             f"{r.committed:.1f} ({r.committed_success:.1f}) | "
             f"{r.working:.1f} ({r.working_success:.1f}) | {r.committed - r.working:+.1f} |"
         )
@@ -124,15 +135,15 @@ def tables(rows: Sequence[FinalRow]) -> str:
         "",
         "Per task, mean / worst seed / CVaR_40 over the seeds:",
         "",
-        "| task | method | seeds | committed (scored) | end on the last update |",
-        "|---|---|---|---|---|",
+        f"| {folder_head}task | method | seeds | committed (scored) | end on the last update |",
+        f"|{folder_rule}---|---|---|---|---|",
     ]
-    groups: dict[tuple[str, str], list[FinalRow]] = {}
+    groups: dict[tuple[str, str, str], list[FinalRow]] = {}
     for r in rows:
-        groups.setdefault((r.task, r.method), []).append(r)
-    for (task, method), group in sorted(groups.items()):
+        groups.setdefault((r.folder, r.task, r.method), []).append(r)
+    for (folder, task, method), group in sorted(groups.items()):
         lines.append(
-            f"| {task} | {method} | {len(group)} | {cells([r.committed for r in group])} | "
+            f"| {folder_cell(folder)}{task} | {method} | {len(group)} | {cells([r.committed for r in group])} | "
             f"{cells([r.working for r in group])} |"
         )
     return "\n".join(lines) + "\n"
