@@ -26,17 +26,14 @@ def test_tables_give_each_run_and_each_tasks_two_endings(final_decision):
     # two seeds: CVaR_40 is the lowest one's
     assert lines[-1] == "| reach-v3 | core | 2 | 250 / 200 / 200 | 150 / 100 / 100 |"
 
-
-def test_rows_of_several_folders_name_their_folder(final_decision):
-    row = final_decision.FinalRow
-    rows = [
-        row("one_slot", "reach-v3", "core", 3, "rollback", 300.0, 0.5, 100.0, 0.2, False),
-        row("every_3", "reach-v3", "core", 3, "monitor", 200.0, 0.4, 250.0, 0.4, False),
-    ]
-    lines = final_decision.tables(rows).splitlines()
+    # rows of several folders name their folder, and each folder's task is its own group
+    lines = final_decision.tables(
+        [*rows, row("every_3", "reach-v3", "core", 3, "rollback", 50.0, 0.1, 80.0, 0.2, False)]
+    )
+    lines = lines.splitlines()
     assert lines[0].startswith("| folder | task |")
-    assert lines[2] == "| every_3 | reach-v3 | core | 3 | monitor | 200.0 (0.4) | 250.0 (0.4) | -50.0 |"
+    assert lines[2] == "| every_3 | reach-v3 | core | 3 | rollback | 50.0 (0.1) | 80.0 (0.2) | -30.0 |"
     assert lines[-2:] == [
-        "| every_3 | reach-v3 | core | 1 | 200 / 200 / 200 | 250 / 250 / 250 |",
-        "| one_slot | reach-v3 | core | 1 | 300 / 300 / 300 | 100 / 100 / 100 |",
+        "| every_3 | reach-v3 | core | 1 | 50 / 50 / 50 | 80 / 80 / 80 |",
+        "| h200 | reach-v3 | core | 2 | 250 / 200 / 200 | 150 / 100 / 100 |",
     ]
