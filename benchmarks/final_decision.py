@@ -25,10 +25,10 @@ from collections.abc import Sequence
 from typing import Any
 
 import numpy as np
-import torch as th
 
 from sb3_core.common.callbacks import read_gate_log
 from sb3_core.common.risk import cvar
+from sb3_core.core.core import _same_tensors  # CORE's own test of bit-identical parameters
 from sb3_core.evidence.evaluate import kept_policy, kept_runs, sweep_spec
 from sb3_core.evidence.sweep import evaluate_final_policy, resolve_run, task_name
 
@@ -72,8 +72,7 @@ def score_runs(folder: str, methods: Sequence[str], stream: Any) -> list[FinalRo
             if working_state is None:
                 continue  # not a gated run
             committed = evaluate_final_policy(model, one_preset, resolved.env.env_kwargs, normalizer)
-            committed_params = model.actor_state().params
-            same = all(th.equal(a, b) for a, b in zip(working_state.params, committed_params, strict=True))
+            same = _same_tensors(working_state.params, model.actor_state().params)
             model.load_actor_state(working_state)
             working = evaluate_final_policy(model, one_preset, resolved.env.env_kwargs, normalizer)
         if not np.isclose(committed["mean_return"], record["mean_return"], rtol=0, atol=1e-6):

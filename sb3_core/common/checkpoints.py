@@ -240,6 +240,12 @@ def checkpoint_name(num_timesteps: int) -> str:
     return f"checkpoint_{int(num_timesteps):012d}"
 
 
+def checkpoint_timesteps(path: str | os.PathLike[str]) -> int | None:
+    """The ``num_timesteps`` of a checkpoint folder's name (``checkpoint_<num_timesteps>``); None for another name."""
+    match = _CHECKPOINT_NAME.match(pathlib.Path(path).name)
+    return int(match.group(1)) if match else None
+
+
 def save_checkpoint(model: RiskAwareOnPolicyAlgorithm, folder: str | os.PathLike[str]) -> pathlib.Path:
     """Write a run checkpoint of ``model`` at its current step into ``folder``, atomically.
 
@@ -291,7 +297,7 @@ def list_checkpoints(folder: str | os.PathLike[str]) -> list[pathlib.Path]:
     root = pathlib.Path(folder)
     if not root.is_dir():
         return []
-    found = [(int(m.group(1)), p) for p in root.iterdir() if p.is_dir() and (m := _CHECKPOINT_NAME.match(p.name))]
+    found = [(steps, p) for p in root.iterdir() if p.is_dir() and (steps := checkpoint_timesteps(p)) is not None]
     return [p for _, p in sorted(found, reverse=True)]
 
 

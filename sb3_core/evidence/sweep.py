@@ -1141,7 +1141,7 @@ def _run_ray(
 def run_state(results_dir: str | os.PathLike[str], run: RunSpec) -> str:
     """Where a run of a sweep stands in ``results_dir``: ``done`` (with its mean return), ``failed`` (with the
     error's type), ``to do, resumes from a checkpoint at N env steps`` or ``to do``."""
-    from sb3_core.common.checkpoints import list_checkpoints
+    from sb3_core.common.checkpoints import checkpoint_timesteps, list_checkpoints
 
     record = read_result(result_path(results_dir, run.run_id))
     if record is not None and record.get("status") == "ok":
@@ -1150,8 +1150,7 @@ def run_state(results_dir: str | os.PathLike[str], run: RunSpec) -> str:
         return f"failed, {(record.get('error') or {}).get('type', 'no error recorded')}"
     checkpoints = list_checkpoints(checkpoint_path(results_dir, run.run_id))
     if checkpoints:
-        steps = int(checkpoints[0].name.split("_")[-1])
-        return f"to do, resumes from a checkpoint at {steps} env steps"
+        return f"to do, resumes from a checkpoint at {checkpoint_timesteps(checkpoints[0])} env steps"
     return "to do"
 
 
