@@ -20,6 +20,8 @@ import warnings
 import numpy as np
 import pytest
 import torch as th
+from sb3_contrib import RecurrentPPO
+from stable_baselines3 import PPO
 from stable_baselines3.common.env_util import make_vec_env
 from stable_baselines3.common.vec_env import VecNormalize
 
@@ -43,6 +45,11 @@ def make_env(wrapper: str = "none"):
 
 
 def make_model(cls, env, **core_kwargs):
+    baseline = dict(n_steps=64, batch_size=64, n_epochs=2, seed=0)
+    if cls is PPO:
+        return PPO("MlpPolicy", env, **baseline, policy_kwargs=dict(net_arch=[16]), **core_kwargs)
+    if cls is RecurrentPPO:
+        return RecurrentPPO("MlpLstmPolicy", env, **baseline, policy_kwargs=dict(lstm_hidden_size=16, net_arch=[16]))
     kwargs = dict(n_steps=64, batch_size=64, seed=0, policy_kwargs=dict(rnn_hidden_size=16, net_arch=[16]))
     if cls is CORE:
         kwargs.update(
@@ -147,6 +154,12 @@ def test_resume_after_sigkill_equals_the_uninterrupted_run(tmp_path) -> None:
         (CORE, "none", {"gate_horizon": None}),
         # Replayed pairs: the incumbent's record travels with the checkpoint
         (CORE, "none", {"gate_pairing": "replay"}),
+        # The sweep's baselines: SB3's PPO with gSDE, whose rollout noise is drawn before the checkpoint is
+        # written (one draw per rollout, or every 4 steps as well), and RecurrentPPO, whose load() resets its
+        # LSTM states
+        (PPO, "vecnormalize", {"use_sde": True}),
+        (PPO, "none", {"use_sde": True, "sde_sample_freq": 4}),
+        (RecurrentPPO, "none", {}),
     ],
 )
 def test_continuing_from_a_checkpoint_equals_the_uninterrupted_run(cls, wrapper, core_kwargs, tmp_path) -> None:
@@ -168,7 +181,8 @@ def test_continuing_from_a_checkpoint_equals_the_uninterrupted_run(cls, wrapper,
     model.learn(total - model.num_timesteps, reset_num_timesteps=False)
     assert model.num_timesteps == uninterrupted.num_timesteps
     assert_bit_identical(parameters(model), parameters(uninterrupted))
-    for name in ("optimizer", "critic_optimizer"):
+    # SB3's policies have one optimiser; sb3_core's a second for the critic
+    for name in [n for n in ("optimizer", "critic_optimizer") if hasattr(uninterrupted.policy, n)]:
         mine, theirs = getattr(model.policy, name).state_dict(), getattr(uninterrupted.policy, name).state_dict()
         for key, entry in theirs["state"].items():
             for field, value in entry.items():
@@ -251,14 +265,20 @@ def test_keep_prunes_old_checkpoints_and_a_killed_save_leaves_no_trace(tmp_path)
         RunCheckpointCallback(tmp_path, save_freq=0)
 
 
-def test_an_env_that_cannot_be_saved_restarts_its_episodes_with_a_warning(tmp_path) -> None:
+@pytest.mark.parametrize("cls", [PPOCVaR, RecurrentPPO])
+def test_an_env_that_cannot_be_saved_restarts_its_episodes_with_a_warning(cls, tmp_path) -> None:
     env = make_env()
     env.envs[0].unwrapped.lock = threading.Lock()  # cannot be pickled, as open files or renderers cannot
-    model = make_model(PPOCVaR, env)
+    model = make_model(cls, env)
     model.learn(2 * N_ENVS * 64, callback=RunCheckpointCallback(tmp_path))
     with pytest.warns(CheckpointWarning, match="environment was not saved .*cannot be pickled.*episodes restart"):
-        resumed = resume(PPOCVaR, tmp_path, make_env())
-    assert resumed._last_obs is None and resumed._last_rnn_states is None  # learn() resets env and history
+        resumed = resume(cls, tmp_path, make_env())
+    assert resumed._last_obs is None  # learn() resets the env, and the recurrent states with it
+    if cls is RecurrentPPO:
+        assert all(not s.any() for part in resumed._last_lstm_states for s in part)
+        assert any(s.any() for part in model._last_lstm_states for s in part)  # mid-episode when saved
+    else:
+        assert resumed._last_rnn_states is None
     with warnings.catch_warnings():
         warnings.simplefilter("error")
         resumed.learn(N_ENVS * 64, reset_num_timesteps=False)

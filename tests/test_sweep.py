@@ -327,16 +327,26 @@ def test_killed_sweep_resumes_without_redoing_finished_runs(tmp_path):
     assert not list((out / "runs").glob(".*.tmp"))  # a write the kill interrupted leaves no temporary file behind
 
 
-def test_killed_sweep_continues_a_core_run_from_its_checkpoint_exactly(tmp_path):
-    """Pendulum episodes are pickled with the checkpoint: the resumed run equals the uninterrupted one."""
-    fields = dict(methods=["core"], budget=8000, checkpoint_every=1)
+# RecurrentPPO at RL-Zoo's pendulum entry collects 4096 steps per iteration: 64 per env here, for a few iterations
+KILLED_SWEEPS = {
+    "core": dict(budget=8000),
+    "recurrent_ppo": dict(budget=2560, overrides={"recurrent_ppo": {"n_steps": 64, "batch_size": 64, "n_epochs": 2}}),
+}
+
+
+@pytest.mark.parametrize("method", sorted(KILLED_SWEEPS))
+def test_killed_sweep_continues_a_run_from_its_checkpoint_exactly(method, tmp_path):
+    """Pendulum episodes are pickled with the checkpoint: the resumed run equals the uninterrupted one, for CORE
+    and for a baseline of another library (sb3-contrib's RecurrentPPO)."""
+    fields = dict(methods=[method], checkpoint_every=1, **KILLED_SWEEPS[method])
+    run_id = f"PendulumNoVel__{method}__seed0"
     reference = sweep.run_sweep(tiny_spec(**fields), tmp_path / "reference", workers=1, stream=open(os.devnull, "w"))
-    assert reference.ok == ["PendulumNoVel__core__seed0"]
+    assert reference.ok == [run_id]
 
     out = tmp_path / "killed"
     command = [sys.executable, "-m", "sb3_core.evidence", "sweep", write_spec(tmp_path / "spec.yml", **fields)]
     command += ["--out", str(out), "--workers", "1"]
-    checkpoints = out / "checkpoints" / "PendulumNoVel__core__seed0"
+    checkpoints = out / "checkpoints" / run_id
     process = subprocess.Popen(command, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, start_new_session=True)
     try:
         deadline = time.time() + 120
@@ -346,17 +356,18 @@ def test_killed_sweep_continues_a_core_run_from_its_checkpoint_exactly(tmp_path)
     finally:
         os.killpg(process.pid, signal.SIGKILL)
         process.wait()
-    assert not (out / "runs" / "PendulumNoVel__core__seed0.json").exists(), "the run finished before the kill"
+    assert not (out / "runs" / f"{run_id}.json").exists(), "the run finished before the kill"
     done = subprocess.run(command, capture_output=True, text=True, timeout=300)
     assert done.returncode == 0, done.stderr
 
-    resumed = json.loads((out / "runs" / "PendulumNoVel__core__seed0.json").read_text())
-    expected = json.loads((tmp_path / "reference" / "runs" / "PendulumNoVel__core__seed0.json").read_text())
-    assert resumed["resumed_from"] > 0 and expected["resumed_from"] is None
+    resumed = json.loads((out / "runs" / f"{run_id}.json").read_text())
+    expected = json.loads((tmp_path / "reference" / "runs" / f"{run_id}.json").read_text())
+    assert 0 < resumed["resumed_from"] < fields["budget"] and expected["resumed_from"] is None
     assert resumed["eval"] == expected["eval"] and resumed["env_steps"] == expected["env_steps"]
     assert resumed["gate_counts"] == expected["gate_counts"] and resumed["curve"] == expected["curve"]
-    log = "runs/PendulumNoVel__core__seed0.gate.jsonl"
-    assert (out / log).read_text() == (tmp_path / "reference" / log).read_text()
+    if method == "core":
+        log = f"runs/{run_id}.gate.jsonl"
+        assert (out / log).read_text() == (tmp_path / "reference" / log).read_text()
     assert not checkpoints.exists()  # removed once the result is written
 
 

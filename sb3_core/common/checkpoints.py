@@ -3,18 +3,23 @@
 A run checkpoint is a folder ``checkpoint_<num_timesteps>`` written at an iteration boundary (between an
 update and the next rollout). It holds everything continuation needs:
 
-- ``model.zip``: the model (:meth:`~sb3_core.common.base.RiskAwareOnPolicyAlgorithm.save`): parameters and
-  optimiser states (actor, critic and ensemble), counters, CORE's gate window, pivot, committed policy, matched
-  seeds and ``gate_rng``, ``_last_obs``, ``_last_episode_starts``, ``ep_info_buffer``;
+- ``model.zip``: the model (``model.save``): parameters and optimiser states (actor, critic and ensemble), counters,
+  CORE's gate window, pivot, committed policy, matched seeds and ``gate_rng``, ``_last_obs``,
+  ``_last_episode_starts``, ``ep_info_buffer``;
 - ``run_state.pkl``: the random states (torch, numpy's global generator, python's ``random``, the action and
-  observation spaces' generators), the recurrent states of the rollout in progress (with CORE's paired gate, the
-  incumbent's and a frozen candidate's as well) and, where it can be pickled, the training environment itself
+  observation spaces' generators), gSDE's exploration matrices, the recurrent states of the rollout in progress
+  (with CORE's paired gate, the incumbent's and a frozen candidate's as well) and, where it can be pickled, the
+  training environment itself
   (the sub-environments of a ``DummyVecEnv``, mid-episode, and the state of every ``VecEnvWrapper`` around it);
 - ``vecnormalize.pkl``: the ``VecNormalize`` statistics, when the model has one (SB3's own format);
 - ``manifest.json``: the size and SHA-256 of each file, so a damaged checkpoint is recognised before loading.
 
 The folder is written under a temporary name and renamed when complete, so a kill leaves either the whole
-checkpoint or none. Continuing from a checkpoint equals the uninterrupted run, on CPU with the same seed, when
+checkpoint or none. Any on-policy algorithm of SB3 can be checkpointed: CORE, PPO-CVaR and TRPO-U, SB3's PPO and
+A2C, sb3-contrib's RecurrentPPO (whose ``load`` would reset its LSTM states to zeros, and whose rollouts, as
+SB3's, draw their gSDE noise before the checkpoint is written: the resumed rollout reuses that draw).
+
+Continuing from a checkpoint equals the uninterrupted run, on CPU with the same seed, when
 the environment state was saved; MuJoCo-backed environments (MetaWorld) and ``SubprocVecEnv`` workers are not
 pickled: their episodes restart at the resume (seeded from the run's seed and the step count).
 """
@@ -37,6 +42,7 @@ import numpy as np
 import torch as th
 from gymnasium import spaces
 from stable_baselines3.common.callbacks import BaseCallback
+from stable_baselines3.common.on_policy_algorithm import OnPolicyAlgorithm
 from stable_baselines3.common.type_aliases import GymEnv
 from stable_baselines3.common.vec_env import DummyVecEnv, VecEnv, VecEnvWrapper
 
@@ -52,7 +58,7 @@ __all__ = [
     "save_checkpoint",
 ]
 
-SelfModel = TypeVar("SelfModel", bound=RiskAwareOnPolicyAlgorithm)
+SelfModel = TypeVar("SelfModel", bound=OnPolicyAlgorithm)
 
 MODEL_FILE = "model.zip"
 RUN_STATE_FILE = "run_state.pkl"
@@ -144,10 +150,48 @@ def _restore_env(env: VecEnv, snapshot: dict[str, Any]) -> None:
     base.envs[:] = restored
 
 
-def capture_run_state(model: RiskAwareOnPolicyAlgorithm) -> dict[str, Any]:
+def _recurrent_states_name(model: OnPolicyAlgorithm) -> str | None:
+    """The attribute holding the recurrent states of the rollout in progress: sb3_core's ``_last_rnn_states``,
+    sb3-contrib RecurrentPPO's ``_last_lstm_states``, or None for a feed-forward policy."""
+    for name in ("_last_rnn_states", "_last_lstm_states"):
+        if hasattr(model, name):
+            return name
+    return None
+
+
+def _sde_noise(model: OnPolicyAlgorithm) -> dict[str, th.Tensor] | None:
+    """gSDE's exploration matrices of the rollout about to start (None without gSDE)."""
+    if not getattr(model, "use_sde", False):
+        return None
+    dist = model.policy.action_dist
+    return {name: getattr(dist, name).cpu().clone() for name in _SDE_NOISE if hasattr(dist, name)}
+
+
+_SDE_NOISE = ("exploration_mat", "exploration_matrices")
+
+
+def _reuse_noise_once(model: OnPolicyAlgorithm, noise: dict[str, th.Tensor]) -> None:
+    """Make the policy's next ``reset_noise`` put back the saved matrices instead of drawing new ones.
+
+    SB3's and sb3-contrib's ``collect_rollouts`` draw the rollout's gSDE noise before ``on_rollout_start``, where
+    the checkpoint is written: the random state saved is the one after that draw, so the resumed rollout must
+    reuse the draw, not make it again. (sb3_core's algorithms call ``on_rollout_start`` first.)
+    """
+    policy = model.policy
+
+    def reset_noise(n_envs: int = 1) -> None:
+        del policy.reset_noise  # the class's own from the next call on
+        for name, value in noise.items():
+            setattr(policy.action_dist, name, value.to(model.device))
+
+    policy.reset_noise = reset_noise  # type: ignore[method-assign]
+
+
+def capture_run_state(model: OnPolicyAlgorithm) -> dict[str, Any]:
     """What ``model.save`` does not hold and continuation needs (see the module docstring)."""
     env_snapshot, env_reason = _snapshot_env(model.env)
-    rnn = model._last_rnn_states
+    rnn_name = _recurrent_states_name(model)
+    rnn = None if rnn_name is None else getattr(model, rnn_name)
     acting = getattr(model, "_acting_pi_states", None)
     vec_normalize = model.get_vec_normalize_env()
     return {
@@ -168,20 +212,22 @@ def capture_run_state(model: RiskAwareOnPolicyAlgorithm) -> dict[str, Any]:
         "env_reason": env_reason,
         # VecNormalize's running discounted returns are not in its pickle (SB3 drops them)
         "vec_normalize_returns": None if vec_normalize is None else np.copy(vec_normalize.returns),
+        "sde_noise": _sde_noise(model),
     }
 
 
-def restore_run_state(model: RiskAwareOnPolicyAlgorithm, state: dict[str, Any], source: str = "") -> None:
+def restore_run_state(model: OnPolicyAlgorithm, state: dict[str, Any], source: str = "") -> None:
     """Put a :func:`capture_run_state` back on a model loaded from the same checkpoint, with its env set."""
     if state.get("format") != _FORMAT:
         raise CheckpointError(f"{source}: unknown run-state format {state.get('format')!r}")
     exact = state["env"] is not None and model.env is not None
+    rnn_name = _recurrent_states_name(model)
     if exact:
         assert model.env is not None
         _restore_env(model.env, state["env"])
-        if state["rnn_states"] is not None:
+        if state["rnn_states"] is not None and rnn_name is not None:
             rnn = state["rnn_states"]
-            model._last_rnn_states = type(rnn)(*(tuple(s.to(model.device) for s in part) for part in rnn))
+            setattr(model, rnn_name, type(rnn)(*(tuple(s.to(model.device) for s in part) for part in rnn)))
         if state.get("acting_pi_states") is not None:  # absent from checkpoints written before it existed
             model._acting_pi_states = tuple(s.to(model.device) for s in state["acting_pi_states"])  # type: ignore[attr-defined]
     else:
@@ -193,12 +239,19 @@ def restore_run_state(model: RiskAwareOnPolicyAlgorithm, state: dict[str, Any], 
         )
         # SB3's _setup_learn resets the env when _last_obs is None; the recurrent states restart with it
         model._last_obs = None  # type: ignore[assignment]
-        model._last_rnn_states = None
+        if rnn_name == "_last_rnn_states":
+            model._last_rnn_states = None  # type: ignore[attr-defined]
+        elif rnn_name is not None:
+            # RecurrentPPO has no "none yet": zeros, as its episode starts would make them
+            states = getattr(model, rnn_name)
+            setattr(model, rnn_name, type(states)(*(tuple(th.zeros_like(s) for s in part) for part in states)))
         if hasattr(model, "_acting_pi_states"):
             model._acting_pi_states = None  # type: ignore[attr-defined]
         if model.env is not None and model.seed is not None:
             # Fresh, reproducible episodes: not the run's first ones again
             model.env.seed(int(model.seed) + int(model.num_timesteps))
+    if state.get("sde_noise") and not isinstance(model, RiskAwareOnPolicyAlgorithm):
+        _reuse_noise_once(model, state["sde_noise"])
     vec_normalize = model.get_vec_normalize_env()
     if vec_normalize is not None and state["vec_normalize_returns"] is not None and exact:
         vec_normalize.returns = np.copy(state["vec_normalize_returns"])
@@ -246,7 +299,7 @@ def checkpoint_timesteps(path: str | os.PathLike[str]) -> int | None:
     return int(match.group(1)) if match else None
 
 
-def save_checkpoint(model: RiskAwareOnPolicyAlgorithm, folder: str | os.PathLike[str]) -> pathlib.Path:
+def save_checkpoint(model: OnPolicyAlgorithm, folder: str | os.PathLike[str]) -> pathlib.Path:
     """Write a run checkpoint of ``model`` at its current step into ``folder``, atomically.
 
     Call it at an iteration boundary (as :class:`RunCheckpointCallback` does). A good checkpoint of the same
@@ -344,7 +397,7 @@ def load_checkpoint(
 ) -> SelfModel:
     """Load one run checkpoint onto ``env``, ready to continue with ``learn(..., reset_num_timesteps=False)``.
 
-    :param cls: the algorithm class (CORE, PPOCVaR, TRPOU)
+    :param cls: the algorithm class (an SB3 on-policy algorithm: CORE, PPOCVaR, TRPOU, PPO, RecurrentPPO, ...)
     :param path: the checkpoint's folder
     :param env: the training environment, built as for the original run (same VecEnv class and wrappers); its
         state is replaced by the saved one where that was saved
@@ -395,7 +448,7 @@ def resume(
         model = resume(CORE, "runs/ckpt", env)
         model.learn(total_timesteps - model.num_timesteps, callback=..., reset_num_timesteps=False)
 
-    :param cls: the algorithm class (CORE, PPOCVaR, TRPOU)
+    :param cls: the algorithm class (an SB3 on-policy algorithm: CORE, PPOCVaR, TRPOU, PPO, RecurrentPPO, ...)
     :param folder: the folder of :class:`RunCheckpointCallback`, or one checkpoint's folder
     :param env: the training environment, built as for the original run
     :param device: torch device
@@ -480,7 +533,7 @@ class RunCheckpointCallback(BaseCallback):
             self._save()
 
     def _save(self) -> None:
-        assert isinstance(self.model, RiskAwareOnPolicyAlgorithm)
+        assert isinstance(self.model, OnPolicyAlgorithm)
         path = save_checkpoint(self.model, self.folder)
         self._unsaved = False
         if self.verbose >= 1:

@@ -167,8 +167,8 @@ class SweepSpec:
     :param eval_seeds: number of held-out matched seeds
     :param hyperparams: folder of the RL-Zoo files (default: the repository's ``hyperparams/``)
     :param overrides: per method, hyperparameters set over its entry (``{core: {gate_every: 2}}``)
-    :param checkpoint_every: iterations between run checkpoints (CORE, PPO-CVaR, TRPO-U: a killed sweep
-        continues those runs from their last checkpoint)
+    :param checkpoint_every: iterations between run checkpoints (a killed sweep continues its runs from their
+        last checkpoint)
     :param name: a label of the sweep
     """
 
@@ -567,10 +567,10 @@ def execute_run(run: RunSpec, checkpoint_dir: str | None = None) -> dict[str, An
     stderr, a caller's filters see them.
 
     :param run: the run
-    :param checkpoint_dir: the run's checkpoint folder. CORE, PPO-CVaR and TRPO-U save a run checkpoint there
-        every ``run.checkpoint_every`` iterations (with the gate log and the learning curve so far) and continue
-        from the newest good one when it holds one: a killed sweep resumes them mid-run. SB3's PPO and
-        sb3-contrib's RecurrentPPO start over. None: no checkpoints (a temporary folder holds the gate log)
+    :param checkpoint_dir: the run's checkpoint folder. Every method (SB3's PPO and sb3-contrib's RecurrentPPO
+        too) saves a run checkpoint there every ``run.checkpoint_every`` iterations (with the gate log and the
+        learning curve so far) and continues from the newest good one when it holds one: a killed sweep resumes
+        its runs mid-run. None: no checkpoints (a temporary folder holds the gate log)
     :return: the result record (schema 1) with the gate log's lines under ``"_gate_log_lines"``
     """
     record = _new_record(run)
@@ -643,11 +643,12 @@ def _issue_again(caught: Sequence[warnings.WarningMessage]) -> list[dict[str, An
 def _train_and_evaluate(run: RunSpec, record: dict[str, Any], gate_log_path: str, checkpoint_dir: str | None) -> None:
     import torch as th
     from stable_baselines3.common.callbacks import BaseCallback, CallbackList
+    from stable_baselines3.common.on_policy_algorithm import OnPolicyAlgorithm
     from stable_baselines3.common.vec_env import VecNormalize
 
     import sb3_core.envs  # noqa: F401
     from sb3_core import GateLogCallback
-    from sb3_core.common.base import CheckpointError, RiskAwareOnPolicyAlgorithm
+    from sb3_core.common.base import CheckpointError
     from sb3_core.common.checkpoints import RunCheckpointCallback, list_checkpoints, resume
     from sb3_core.core import CORE
 
@@ -660,7 +661,7 @@ def _train_and_evaluate(run: RunSpec, record: dict[str, Any], gate_log_path: str
     record["versions"] = _versions(run.task)
 
     env = make_run_env(run, resolved)
-    resumable = checkpoint_dir is not None and issubclass(algo_class, RiskAwareOnPolicyAlgorithm)
+    resumable = checkpoint_dir is not None and issubclass(algo_class, OnPolicyAlgorithm)
     curve: dict[str, list[Any]] = {"timesteps": [], "mean_return": [], "success_rate": []}
     curve_path = os.path.join(checkpoint_dir, "curve.json") if resumable and checkpoint_dir else None
     model: Any = None
