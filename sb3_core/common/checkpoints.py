@@ -159,15 +159,16 @@ def _recurrent_states_name(model: OnPolicyAlgorithm) -> str | None:
     return None
 
 
-def _sde_noise(model: OnPolicyAlgorithm) -> dict[str, th.Tensor] | None:
-    """gSDE's exploration matrices of the rollout about to start (None without gSDE)."""
-    if not getattr(model, "use_sde", False):
+_SDE_NOISE = ("exploration_mat", "exploration_matrices")
+
+
+def _drawn_sde_noise(model: OnPolicyAlgorithm) -> dict[str, th.Tensor] | None:
+    """gSDE's exploration matrices the rollout about to start has already drawn: with SB3's and sb3-contrib's
+    ``collect_rollouts`` (see :func:`_reuse_noise_once`); None without gSDE and for sb3_core's algorithms."""
+    if not getattr(model, "use_sde", False) or isinstance(model, RiskAwareOnPolicyAlgorithm):
         return None
     dist = model.policy.action_dist
     return {name: getattr(dist, name).cpu().clone() for name in _SDE_NOISE if hasattr(dist, name)}
-
-
-_SDE_NOISE = ("exploration_mat", "exploration_matrices")
 
 
 def _reuse_noise_once(model: OnPolicyAlgorithm, noise: dict[str, th.Tensor]) -> None:
@@ -212,7 +213,7 @@ def capture_run_state(model: OnPolicyAlgorithm) -> dict[str, Any]:
         "env_reason": env_reason,
         # VecNormalize's running discounted returns are not in its pickle (SB3 drops them)
         "vec_normalize_returns": None if vec_normalize is None else np.copy(vec_normalize.returns),
-        "sde_noise": _sde_noise(model),
+        "sde_noise": _drawn_sde_noise(model),
     }
 
 
@@ -250,7 +251,7 @@ def restore_run_state(model: OnPolicyAlgorithm, state: dict[str, Any], source: s
         if model.env is not None and model.seed is not None:
             # Fresh, reproducible episodes: not the run's first ones again
             model.env.seed(int(model.seed) + int(model.num_timesteps))
-    if state.get("sde_noise") and not isinstance(model, RiskAwareOnPolicyAlgorithm):
+    if state.get("sde_noise"):
         _reuse_noise_once(model, state["sde_noise"])
     vec_normalize = model.get_vec_normalize_env()
     if vec_normalize is not None and state["vec_normalize_returns"] is not None and exact:
