@@ -35,6 +35,7 @@ import random
 import re
 import shutil
 import warnings
+from collections.abc import Callable
 from typing import Any, TypeVar
 
 import cloudpickle
@@ -159,6 +160,12 @@ def _recurrent_states_name(model: OnPolicyAlgorithm) -> str | None:
     return None
 
 
+def _map_states(states: Any, fn: Callable[[th.Tensor], th.Tensor]) -> Any:
+    """``fn`` applied to every tensor of recurrent states (sb3_core's or sb3-contrib's ``RNNStates``: a named tuple
+    of per-network tuples), keeping their type."""
+    return type(states)(*(tuple(fn(s) for s in part) for part in states))
+
+
 _SDE_NOISE = ("exploration_mat", "exploration_matrices")
 
 
@@ -206,7 +213,7 @@ def capture_run_state(model: OnPolicyAlgorithm) -> dict[str, Any]:
         "model_observation_space_rng": _space_rng_state(model.observation_space),
         "env_action_space_rng": _space_rng_state(model.env.action_space if model.env is not None else None),
         "env_observation_space_rng": _space_rng_state(model.env.observation_space if model.env is not None else None),
-        "rnn_states": None if rnn is None else type(rnn)(*(tuple(s.cpu().clone() for s in part) for part in rnn)),
+        "rnn_states": None if rnn is None else _map_states(rnn, lambda s: s.cpu().clone()),
         # CORE's paired gate: the actor states of the envs the incumbent or a frozen candidate acts in
         "acting_pi_states": None if acting is None else tuple(s.cpu().clone() for s in acting),
         "env": env_snapshot,
@@ -227,8 +234,7 @@ def restore_run_state(model: OnPolicyAlgorithm, state: dict[str, Any], source: s
         assert model.env is not None
         _restore_env(model.env, state["env"])
         if state["rnn_states"] is not None and rnn_name is not None:
-            rnn = state["rnn_states"]
-            setattr(model, rnn_name, type(rnn)(*(tuple(s.to(model.device) for s in part) for part in rnn)))
+            setattr(model, rnn_name, _map_states(state["rnn_states"], lambda s: s.to(model.device)))
         if state.get("acting_pi_states") is not None:  # absent from checkpoints written before it existed
             model._acting_pi_states = tuple(s.to(model.device) for s in state["acting_pi_states"])  # type: ignore[attr-defined]
     else:
@@ -244,8 +250,7 @@ def restore_run_state(model: OnPolicyAlgorithm, state: dict[str, Any], source: s
             model._last_rnn_states = None  # type: ignore[attr-defined]
         elif rnn_name is not None:
             # RecurrentPPO has no "none yet": zeros, as its episode starts would make them
-            states = getattr(model, rnn_name)
-            setattr(model, rnn_name, type(states)(*(tuple(th.zeros_like(s) for s in part) for part in states)))
+            setattr(model, rnn_name, _map_states(getattr(model, rnn_name), th.zeros_like))
         if hasattr(model, "_acting_pi_states"):
             model._acting_pi_states = None  # type: ignore[attr-defined]
         if model.env is not None and model.seed is not None:
