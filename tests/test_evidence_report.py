@@ -254,8 +254,11 @@ def test_gate_decisions_section_and_gate_audit(tmp_path: Path, capsys: pytest.Ca
     # 10 decisions: promote 3 (30%), monitor 2 (20%), rollback 5 (50%); one without evidence; the longest streak 3;
     # the gate's share 24176 / 50176 = 48.2%; one final decision, a promotion
     assert "| CORE | 2 | 5.0 | 30% / 20% / 50% | 1 | 3 | 48.2% | 1 of 1 promoted |" in md
-    assert "| 0 | -100.0 | 5 | 2 / 1 / 2 | 2 | 48.2% | promote |" in md
-    assert "| 1 | -110.0 | 5 | 1 / 1 / 3 | 3 | 48.2% | none |" in md
+    # thirds of 2, 2 and 1 decisions: seed 0 (P R | R M | P), seed 1 (R R | R P | M); pooled, the first third
+    # P 1, R 3 of 4; the middle P 1, M 1, R 2 of 4; the last P 1, M 1 of 2
+    assert "| CORE | 25% / 0% / 75% | 25% / 25% / 50% | 50% / 50% / 0% |" in md
+    assert "| 0 | -100.0 | 5 | 2 / 1 / 2 | 1 / 0 / 1 | 2 | 48.2% | promote |" in md
+    assert "| 1 | -110.0 | 5 | 1 / 1 / 3 | 0 / 1 / 0 | 3 | 48.2% | none |" in md
     # two runs of 5 decisions: too few to calibrate, said in the table rather than raised
     assert "| Pend | n/a | n/a | n/a | n/a | n/a | not fitted: too few usable gate decisions" in md
     assert "| Pend | 0.10 |" in md

@@ -8,7 +8,7 @@ import math
 import pytest
 
 from sb3_core.evidence.stats import compare_paired
-from sb3_core.evidence.verdict import check_claim, gate_log_stats, longest_streak
+from sb3_core.evidence.verdict import check_claim, gate_log_stats, longest_streak, split_into_phases
 
 
 def test_check_claim_reads_the_three_parts() -> None:
@@ -46,5 +46,17 @@ def test_gate_log_stats_counts_training_decisions_and_the_final_one() -> None:
     assert (stats.decisions, stats.promotions, stats.monitors, stats.rollbacks) == (5, 1, 1, 3)
     assert (stats.no_evidence, stats.longest_rollback_streak, stats.final_decision) == (1, 2, "promote")
     assert stats.promotion_rate == pytest.approx(0.2) and stats.rollback_rate == pytest.approx(0.6)
+    # thirds (P R | R M | R), the final decision apart
+    assert stats.by_third == ((1, 0, 1), (0, 1, 1), (0, 0, 1))
     empty = gate_log_stats([])
     assert empty.decisions == 0 and empty.final_decision is None and math.isnan(empty.promotion_rate)
+    assert empty.by_third == ((0, 0, 0),) * 3
+
+
+def test_split_into_phases_gives_the_longer_parts_first() -> None:
+    assert split_into_phases(list("abcde"), 3) == [["a", "b"], ["c", "d"], ["e"]]
+    assert split_into_phases(list("abcdef"), 3) == [["a", "b"], ["c", "d"], ["e", "f"]]
+    assert split_into_phases(["a"], 3) == [["a"], [], []]
+    assert split_into_phases([], 2) == [[], []]
+    with pytest.raises(ValueError, match="at least 1"):
+        split_into_phases(["a"], 0)

@@ -511,6 +511,16 @@ def _gate_section(task: _Task, root: Path, reference: str) -> list[str]:
         ],
         rows,
     )
+    md += [
+        "",
+        "How the split moved over training: each run's training decisions cut into thirds, pooled over the runs "
+        "(promote / monitor / rollback in each third).",
+        "",
+    ]
+    md += _table(
+        ["method", "first third", "middle third", "last third"],
+        [[method_label(method), *_thirds([st for _, _, st in entries])] for method, entries in per_method.items()],
+    )
     md.append("")
     if reference in per_method:
         dec = _decimals(list(task.scores.get(reference, {}).values()))
@@ -521,6 +531,7 @@ def _gate_section(task: _Task, root: Path, reference: str) -> list[str]:
                 "score",
                 "decisions",
                 "promote / monitor / rollback",
+                "promotions by third",
                 "longest rollback streak",
                 "gate share",
                 "final decision",
@@ -531,6 +542,7 @@ def _gate_section(task: _Task, root: Path, reference: str) -> list[str]:
                     _fmt(task.scores.get(reference, {}).get(seed), digits=dec),
                     str(st.decisions),
                     " / ".join(str(getattr(st, k)) for k in _SPLIT),
+                    " / ".join(str(split[0]) for split in st.by_third),
                     str(st.longest_rollback_streak),
                     _percent_mean([_gate_share(run)]),
                     st.final_decision or "none",
@@ -540,6 +552,15 @@ def _gate_section(task: _Task, root: Path, reference: str) -> list[str]:
         )
         md.append("")
     return md
+
+
+def _thirds(stats: Sequence[GateLogStats]) -> list[str]:
+    """Per third of training, the promote / monitor / rollback split pooled over ``stats`` (in percent)."""
+    cells = []
+    for k in range(3):
+        counts = [sum(st.by_third[k][j] for st in stats if len(st.by_third) == 3) for j in range(3)]
+        cells.append(" / ".join(_percent(c, sum(counts)) for c in counts))
+    return cells
 
 
 def _percent(count: int, total: int) -> str:

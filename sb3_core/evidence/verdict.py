@@ -4,7 +4,8 @@ The paper's claim, per task: at equal env steps CORE raises the worst seed and C
 (PPO-CVaR in the paper; CORE's no-gate ablation and the separate gate for the gate's floor) without lowering the
 mean. :func:`check_claim` reads one paired comparison that way. Where CORE loses, :func:`gate_log_stats`
 summarises what its gate did in a run: how often it promoted, the longest streak of rollbacks, how many decisions
-had no evidence, and how the final decision went.
+had no evidence, how the split moved from the first to the last third of training, and how the final decision
+went.
 """
 
 from __future__ import annotations
@@ -16,7 +17,7 @@ from typing import Any
 
 from sb3_core.evidence.stats import PairedComparison
 
-__all__ = ["ClaimCheck", "GateLogStats", "check_claim", "gate_log_stats", "longest_streak"]
+__all__ = ["ClaimCheck", "GateLogStats", "check_claim", "gate_log_stats", "longest_streak", "split_into_phases"]
 
 
 @dataclass(frozen=True)
@@ -89,6 +90,28 @@ def longest_streak(decisions: Sequence[str], value: str) -> int:
     return longest
 
 
+def split_into_phases(decisions: Sequence[str], phases: int = 3) -> list[list[str]]:
+    """Cut ``decisions`` into ``phases`` consecutive parts of nearly equal length, the longer parts first.
+
+    With ``n = len(decisions)`` the first ``n mod phases`` parts hold ``n // phases + 1`` decisions and the others
+    ``n // phases`` (some empty when ``n < phases``), so the parts are the thirds of a run's training for
+    ``phases=3``.
+
+    :param decisions: decisions in order, e.g. five of them
+    :param phases: how many parts, at least 1
+    :return: e.g. parts of 2, 2 and 1 decisions for five decisions in 3 phases
+    """
+    if phases < 1:
+        raise ValueError(f"phases must be at least 1, got {phases}")
+    size, extra = divmod(len(decisions), phases)
+    parts, start = [], 0
+    for k in range(phases):
+        stop = start + size + (1 if k < extra else 0)
+        parts.append(list(decisions[start:stop]))
+        start = stop
+    return parts
+
+
 @dataclass(frozen=True)
 class GateLogStats:
     """What the gate did in one run, from its gate log (one :class:`~sb3_core.common.records.GateRecord` a line).
@@ -100,6 +123,8 @@ class GateLogStats:
             zero, or too few pairs).
         longest_rollback_streak: the most consecutive rollbacks among the training decisions.
         final_decision: the final decision of ``learn()`` (``None`` when the run had none).
+        by_third: ``(promotions, monitors, rollbacks)`` in each third of the training decisions
+            (:func:`split_into_phases`), to show whether the gate grows stricter as training goes on.
     """
 
     decisions: int
@@ -109,6 +134,7 @@ class GateLogStats:
     no_evidence: int
     longest_rollback_streak: int
     final_decision: str | None
+    by_third: tuple[tuple[int, int, int], ...] = ()
 
     @property
     def promotion_rate(self) -> float:
@@ -125,7 +151,7 @@ def gate_log_stats(records: Sequence[Mapping[str, Any]]) -> GateLogStats:
     """Summarise one run's gate log (its records in order).
 
     :param records: the run's gate records as read from its JSON lines
-    :return: the counts, the longest rollback streak and the final decision
+    :return: the counts, the longest rollback streak, the split by third of training and the final decision
     """
     training = [r for r in records if not r.get("final")]
     finals = [r for r in records if r.get("final")]
@@ -138,4 +164,8 @@ def gate_log_stats(records: Sequence[Mapping[str, Any]]) -> GateLogStats:
         no_evidence=sum(1 for r in training if r.get("reason") == "no_evidence"),
         longest_rollback_streak=longest_streak(decisions, "rollback"),
         final_decision=str(finals[-1]["decision"]) if finals else None,
+        by_third=tuple(
+            (part.count("promote"), part.count("monitor"), part.count("rollback"))
+            for part in split_into_phases(decisions, 3)
+        ),
     )
