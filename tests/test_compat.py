@@ -334,6 +334,21 @@ def test_gsde_on_pendulum(algo: type[RiskAwareOnPolicyAlgorithm], tmp_path: path
     assert_same_predictions(model, lambda: gym.make("Pendulum-v1"), tmp_path)
 
 
+@pytest.mark.parametrize("use_sde", [False, True], ids=["gaussian", "gsde"])
+@pytest.mark.parametrize("algo", ALGOS)
+def test_log_std_init_sets_the_initial_exploration(algo: type[RiskAwareOnPolicyAlgorithm], use_sde: bool) -> None:
+    # RL-Zoo's tuned entries pass log_std_init (e.g. -2 for the pendulum): it must reach the action distribution
+    model = algo("MlpLstmPolicy", "Pendulum-v1", use_sde=use_sde, **tiny(algo, log_std_init=-1.5))
+    log_std = model.policy.log_std.detach()
+    # gSDE: one log std per (latent unit, action), the exploration matrix's scale; else one per action
+    assert log_std.shape == ((8, 1) if use_sde else (1,))
+    assert th.equal(log_std, th.full_like(log_std, -1.5))
+    if not use_sde:
+        state = model.policy.initial_state(1).pi
+        dist, _ = model.policy.actor_step(th.zeros(1, 3), state, th.ones(1))
+        assert dist.distribution.stddev.item() == pytest.approx(np.exp(-1.5))
+
+
 @pytest.mark.parametrize("algo", ALGOS)
 def test_multi_input_lstm_policy_on_dict_observations(
     algo: type[RiskAwareOnPolicyAlgorithm], tmp_path: pathlib.Path
