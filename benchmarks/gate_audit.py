@@ -8,7 +8,8 @@ sample is the reference: a candidate is *worse* when its mean paired delta is be
 errors, *better* when above by more than two, otherwise *unclear*.
 
 ``--tasks`` audits sweep tasks instead (e.g. ``sb3_core/MetaWorld-faucet-open-v3-Shift-v0``), trained as the sweep
-trains method ``core`` (its entry in ``hyperparams/core.yml``) for ``--budget`` steps. ``--deterministic-reference``
+trains method ``core`` (its entry in ``hyperparams/core.yml``, or in the ``core.yml`` of ``--hyperparams``, e.g.
+``hyperparams/tuned``) for ``--budget`` steps. ``--deterministic-reference``
 judges every kept decision a second time with deterministic actions (the policies' modes), on the same seeds: what a
 deterministic held-out evaluation sees, where the gate's pairs act stochastically. ``--from-step`` samples only the
 decisions taken at or after that many env steps (the late ones, near convergence). The final decision
@@ -24,6 +25,8 @@ two-sided score) and ``[a, b]`` the range of the reference's paired deltas. One 
     python benchmarks/gate_audit.py --lanes CartPoleNoVel PendulumNoVel --seeds 1 2 3
     python benchmarks/gate_audit.py --tasks sb3_core/MetaWorld-faucet-open-v3-Shift-v0 --seeds 3 --budget 300000 \
         --from-step 150000 --max-decisions 10 --audit-seeds 32 --deterministic-reference --out DIR
+    python benchmarks/gate_audit.py --tasks sb3_core/PendulumNoVel-Shift-v0 --budget 100000 \
+        --hyperparams hyperparams/tuned --out DIR
 """
 
 from __future__ import annotations
@@ -54,11 +57,14 @@ def judge(deltas: np.ndarray) -> tuple[float, float, str]:
     return mean, se, truth
 
 
-def build_task_run(task: str, seed: int, budget: int, algo: type) -> tuple[str, Any]:
-    """(env id, model) of method ``core`` on a sweep task, built as the sweep builds it."""
+def build_task_run(task: str, seed: int, budget: int, algo: type, hyperparams: str | None = None) -> tuple[str, Any]:
+    """(env id, model) of method ``core`` on a sweep task, built as the sweep builds it (from the zoo files of
+    ``hyperparams``, the package's own by default)."""
     from sb3_core.evidence.sweep import RunSpec, make_run_env, make_run_model, resolve_run
 
-    run = RunSpec(task, "core", seed, budget, presets=(), primary_preset="", eval_seeds=(), suite="audit")
+    run = RunSpec(
+        task, "core", seed, budget, presets=(), primary_preset="", eval_seeds=(), suite="audit", hyperparams=hyperparams
+    )
     resolved = resolve_run(run)
     return task, make_run_model(run, resolved, make_run_env(run, resolved), algo_class=algo)
 
@@ -77,6 +83,7 @@ def audit_one(
     budget: int | None = None,
     from_step: int = 0,
     deterministic_reference: bool = False,
+    hyperparams: str | None = None,
 ) -> dict[str, Any]:
     """Train ``target`` (a fast lane, or a sweep task id), keep its decisions, and judge a sample of them again."""
     import torch as th
@@ -108,7 +115,7 @@ def audit_one(
     else:
         if budget is None:
             raise ValueError(f"--budget is required for a task ({target})")
-        env_id, model = build_task_run(target, seed, budget, Audited)
+        env_id, model = build_task_run(target, seed, budget, Audited, hyperparams)
     model.learn(budget, callback=Keep())
     decisions = [
         k for k in kept if "states" in k and k["record"]["reason"] == "gate" and k["record"]["timesteps"] >= from_step
@@ -224,10 +231,16 @@ def main() -> None:
     parser.add_argument(
         "--deterministic-reference", action="store_true", help="judge again with the modes, on the same seeds"
     )
+    parser.add_argument(
+        "--hyperparams", default=None, help="with --tasks: the folder of zoo files (e.g. hyperparams/tuned)"
+    )
     parser.add_argument("--out", default="benchmarks/results/gate_audit")
     args = parser.parse_args()
     if args.tasks is not None and args.budget is None:
         parser.error("--tasks needs --budget (a task's zoo entry gives no budget the audit can afford)")
+    if args.hyperparams is not None and args.tasks is None:
+        parser.error("--hyperparams needs --tasks (the lanes train at the settings of learner_parity.py)")
+    hyperparams = os.path.abspath(args.hyperparams) if args.hyperparams is not None else None
     targets = args.tasks if args.tasks is not None else args.lanes
     variant = args.variant if args.tasks is None else "task"  # a task id names its shift itself
     os.makedirs(args.out, exist_ok=True)
@@ -241,12 +254,14 @@ def main() -> None:
             else:
                 jobs.append(
                     (target, variant, seed, args.audit_seeds, args.max_decisions, args.out, args.budget)
-                    + (args.from_step, args.deterministic_reference)
+                    + (args.from_step, args.deterministic_reference, hyperparams)
                 )
     with ProcessPoolExecutor(max_workers=args.workers) as pool:
         for future in as_completed([pool.submit(audit_one, *job) for job in jobs]):
             summaries.append(future.result())
     where = "tasks" if args.tasks is not None else f"{args.variant} lanes"
+    if args.hyperparams is not None:
+        where += f" at the settings of {args.hyperparams}"
     late = f", decisions from step {args.from_step}" if args.from_step else ""
     lines = [
         f"Gate audit: deployed decisions re-judged on {args.audit_seeds} fresh matched seeds (stochastic, common "

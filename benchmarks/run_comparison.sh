@@ -32,21 +32,37 @@ sweep() {  # SPEC FOLDER
     run "$python" -m sb3_core.evidence sweep "$here/sweeps/$1.yml" --out "$results/$2" --workers "$workers"
 }
 
+audit() {  # FOLDER ARGS...: benchmarks/gate_audit.py on sweep tasks, trained as the sweep trains CORE
+    local out="$1"
+    shift
+    run "$python" "$here/gate_audit.py" --workers "$workers" --out "$results/$out" "$@"
+}
+
 sweep metaworld_300k_horizon_200 metaworld_300k_horizon_200
 sweep metaworld_300k_baselines metaworld_300k
+# The adopted MetaWorld block (hyperparams/core.yml), late decisions: faucet-open as the earlier block's audit,
+# and reach, where CORE's mean trails
+audit gate_audit_metaworld_adopted --tasks sb3_core/MetaWorld-faucet-open-v3-Shift-v0 \
+    sb3_core/MetaWorld-reach-v3-Shift-v0 --seeds 3 1 --budget 300000 --from-step 150000 --max-decisions 10 \
+    --audit-seeds 32 --deterministic-reference
 sweep fast_tuned fast_tuned
+audit gate_audit_pendulum_tuned --tasks sb3_core/PendulumNoVel-Shift-v0 --seeds 1 2 3 --budget 100000 \
+    --hyperparams "$here/../hyperparams/tuned"
 sweep fast_cartpole_tuned fast_cartpole_tuned
+audit gate_audit_cartpole_tuned --tasks sb3_core/CartPoleNoVel-Shift-v0 --seeds 1 2 3 --budget 100000 \
+    --hyperparams "$here/../hyperparams/tuned"
 sweep fast_lane_settings fast_lane_settings
 sweep fast_cartpole_lane_settings fast_cartpole_lane_settings
 
-# Each report with the gate audit of its settings where one was run (benchmarks/gate_audit.py): MetaWorld's of
-# faucet-open (the block before the scoring horizon), the lanes' at their hand-set settings; none at the tuned ones
+# Each report with the gate audit of its settings (benchmarks/gate_audit.py): those run above, and the lanes' at
+# their hand-set settings (committed)
 run "$python" -m sb3_core.evidence report "$results/metaworld_300k:core=core_gate_every_1" \
     --join "$results/metaworld_300k_horizon_200" \
     --methods core core_no_gate core_separate_gate ppo_cvar trpo_u ppo recurrent_ppo \
-    --gate-audit "$results/gate_audit_metaworld_faucet" --out "$results/metaworld_300k/report"
-run "$python" -m sb3_core.evidence report "$results/fast_tuned"
-run "$python" -m sb3_core.evidence report "$results/fast_cartpole_tuned"
+    --gate-audit "$results/gate_audit_metaworld_adopted" --out "$results/metaworld_300k/report"
+run "$python" -m sb3_core.evidence report "$results/fast_tuned" --gate-audit "$results/gate_audit_pendulum_tuned"
+run "$python" -m sb3_core.evidence report "$results/fast_cartpole_tuned" \
+    --gate-audit "$results/gate_audit_cartpole_tuned"
 run "$python" -m sb3_core.evidence report "$results/fast_lane_settings" \
     --gate-audit "$results/gate_audit_pendulum_moderate_own_noise"
 run "$python" -m sb3_core.evidence report "$results/fast_cartpole_lane_settings" --gate-audit "$results/gate_audit_moderate"

@@ -59,3 +59,20 @@ def test_a_task_needs_a_budget(audit, monkeypatch, capsys) -> None:
     with pytest.raises(SystemExit):
         audit.main()
     assert "--tasks needs --budget" in capsys.readouterr().err
+
+
+def test_a_task_trains_at_the_settings_of_its_hyperparams_folder(audit, monkeypatch, capsys) -> None:
+    from pathlib import Path
+
+    from sb3_core import CORE
+
+    tuned = str(Path(__file__).resolve().parents[1] / "hyperparams" / "tuned")
+    _, default = audit.build_task_run("sb3_core/PendulumNoVel-Shift-v0", 0, 1000, CORE)
+    _, model = audit.build_task_run("sb3_core/PendulumNoVel-Shift-v0", 0, 1000, CORE, tuned)
+    # hyperparams/tuned/core.yml's entry: n_steps 128 and a learning rate of 0.00157; the lane's of hyperparams/
+    assert model.n_steps == 128 and model.lr_schedule(1.0) == pytest.approx(0.0015673890647376057)
+    assert (default.n_steps, default.lr_schedule(1.0)) == (1024, pytest.approx(0.001))
+    monkeypatch.setattr("sys.argv", ["gate_audit.py", "--hyperparams", tuned])
+    with pytest.raises(SystemExit):
+        audit.main()
+    assert "--hyperparams needs --tasks" in capsys.readouterr().err
