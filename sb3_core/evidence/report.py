@@ -558,7 +558,7 @@ def _thirds(stats: Sequence[GateLogStats]) -> list[str]:
     """Per third of training, the promote / monitor / rollback split pooled over ``stats`` (in percent)."""
     cells = []
     for k in range(3):
-        counts = [sum(st.by_third[k][j] for st in stats if len(st.by_third) == 3) for j in range(3)]
+        counts = [sum(st.by_third[k][j] for st in stats) for j in range(3)]
         cells.append(" / ".join(_percent(c, sum(counts)) for c in counts))
     return cells
 

@@ -134,7 +134,7 @@ class GateLogStats:
     no_evidence: int
     longest_rollback_streak: int
     final_decision: str | None
-    by_third: tuple[tuple[int, int, int], ...] = ()
+    by_third: tuple[tuple[int, int, int], ...]
 
     @property
     def promotion_rate(self) -> float:
