@@ -20,7 +20,8 @@ worse; over the truly worse candidates), the false-reject rate (rolled back, tru
 ones), and beside the false-promote rate the mean of Eq. 10's envelope over the truly worse candidates,
 ``exp(-2 n delta^2 / (b - a)^2)`` with the decision's n pairs, ``delta = tau_green - mu`` (mu the reference's
 two-sided score) and ``[a, b]`` the range of the reference's paired deltas. One JSON per lane and seed under
-``--out``; a rerun skips finished ones.
+``--out``; a rerun skips finished ones and continues unfinished ones: a run's checkpoints, the decisions it has
+kept and those judged are under ``--out``'s ``checkpoints/`` until its JSON is written (``audit_one``).
 
     python benchmarks/gate_audit.py --lanes CartPoleNoVel PendulumNoVel --seeds 1 2 3
     python benchmarks/gate_audit.py --tasks sb3_core/MetaWorld-faucet-open-v3-Shift-v0 --seeds 3 --budget 300000 \
@@ -32,10 +33,11 @@ two-sided score) and ``[a, b]`` the range of the reference's paired deltas. One 
 from __future__ import annotations
 
 import argparse
-import copy
+import contextlib
 import json
 import math
 import os
+import pickle
 import warnings
 from concurrent.futures import ProcessPoolExecutor, as_completed
 from typing import Any
@@ -73,6 +75,19 @@ def result_name(target: str, variant: str, seed: int) -> str:
     return f"{target}-{variant}-seed{seed}" if target in LANES else f"{task_name(target)}-seed{seed}"
 
 
+def _save_atomically(obj: Any, path: str) -> None:
+    import torch as th
+
+    th.save(obj, f"{path}.tmp")
+    os.replace(f"{path}.tmp", path)
+
+
+def _write_json(obj: Any, path: str) -> None:
+    with open(f"{path}.tmp", "w") as fh:
+        json.dump(obj, fh, indent=1)
+    os.replace(f"{path}.tmp", path)
+
+
 def audit_one(
     target: str,
     variant: str,
@@ -84,29 +99,55 @@ def audit_one(
     from_step: int = 0,
     deterministic_reference: bool = False,
     hyperparams: str | None = None,
+    checkpoint_every: int = 10,
 ) -> dict[str, Any]:
-    """Train ``target`` (a fast lane, or a sweep task id), keep its decisions, and judge a sample of them again."""
+    """Train ``target`` (a fast lane, or a sweep task id), keep its decisions, and judge a sample of them again.
+
+    Nothing finished is lost to a kill: the run saves a checkpoint every ``checkpoint_every`` iterations under
+    ``out/checkpoints/<name>/``, each kept decision (its record, the judged pair's actor parameters and the
+    observation statistics of that moment) is written there as it is taken, and each judged decision's result too.
+    A rerun continues the training from its newest checkpoint (the decisions taken after it are taken again) and
+    judges only what is left; the folder is removed when the result is written."""
+    import shutil
+
     import torch as th
 
     th.set_num_threads(1)
     warnings.filterwarnings("ignore")
     from sb3_core import CORE, GateCallback, matched_evaluate
+    from sb3_core.common.base import CheckpointError
+    from sb3_core.common.checkpoints import RunCheckpointCallback, list_checkpoints, resume
     from sb3_core.common.gate import two_sided_penalty
 
-    kept: list[dict[str, Any]] = []
+    name = result_name(target, variant, seed)
+    work = os.path.join(out, "checkpoints", name)
+    run_dir, decisions_dir = os.path.join(work, "run"), os.path.join(work, "decisions")
+    trained_path, judged_path = os.path.join(work, "trained.json"), os.path.join(work, "judged.json")
+    os.makedirs(decisions_dir, exist_ok=True)
+    pending: list[dict[str, Any]] = []
 
     class Audited(CORE):
         def _decide_on_pairs(self, u_rollout, gate_steps=0, final=False):  # type: ignore[no-untyped-def]
-            # Every judged decision, the final one too; VecNormalize's copy leaves its VecEnv out (__getstate__)
-            before = (self._incumbent, self._candidate, copy.deepcopy(self.get_vec_normalize_env()))
-            records = len(kept)
+            # Every judged decision, the final one too; VecNormalize's pickle leaves its VecEnv out (__getstate__)
+            incumbent, candidate = self._incumbent, self._candidate
+            vec_normalize = self.get_vec_normalize_env()
+            statistics = pickle.dumps(vec_normalize) if vec_normalize is not None else None
+            pending.clear()
             super()._decide_on_pairs(u_rollout, gate_steps, final)
-            if len(kept) > records:
-                kept[-1]["states"] = before
+            for record in pending:
+                if record["reason"] == "gate" and record["timesteps"] >= from_step:
+                    kept = len(os.listdir(decisions_dir))
+                    state = {
+                        "record": record,
+                        "incumbent": incumbent.params,
+                        "candidate": candidate.params,
+                        "vec_normalize": statistics,
+                    }
+                    _save_atomically(state, os.path.join(decisions_dir, f"{record['iteration']:08d}-{kept:05d}.pt"))
 
     class Keep(GateCallback):
         def _on_gate_decision(self, record) -> bool:  # type: ignore[no-untyped-def]
-            kept.append({"record": record.to_dict()})
+            pending.append(record.to_dict())
             return True
 
     if target in LANES:
@@ -116,23 +157,47 @@ def audit_one(
         if budget is None:
             raise ValueError(f"--budget is required for a task ({target})")
         env_id, model = build_task_run(target, seed, budget, Audited, hyperparams)
-    model.learn(budget, callback=Keep())
-    decisions = [
-        k for k in kept if "states" in k and k["record"]["reason"] == "gate" and k["record"]["timesteps"] >= from_step
-    ]
+    if list_checkpoints(run_dir):
+        try:
+            model = resume(Audited, run_dir, model.get_env())
+        except CheckpointError:  # none loads: the run starts over
+            pass
+    finished = None
+    if os.path.exists(trained_path):
+        with open(trained_path) as fh:
+            finished = json.load(fh)["num_timesteps"]
+    if finished != model.num_timesteps:
+        # Training goes on from the checkpoint (none: from the start); the decisions after it are taken again
+        for stale in (trained_path, judged_path):
+            if os.path.exists(stale):
+                os.remove(stale)
+        for kept_file in os.listdir(decisions_dir):
+            if int(kept_file.split("-")[0]) > getattr(model, "gate_iteration", 0):
+                os.remove(os.path.join(decisions_dir, kept_file))
+        callbacks = [Keep(), RunCheckpointCallback(run_dir, save_freq=checkpoint_every, keep=2)]
+        resumed = model.num_timesteps > 0
+        model.learn(max(0, budget - model.num_timesteps), callback=callbacks, reset_num_timesteps=not resumed)
+        _write_json({"num_timesteps": int(model.num_timesteps)}, trained_path)
+    files = sorted(f for f in os.listdir(decisions_dir) if f.endswith(".pt"))
     rng = np.random.default_rng(seed)
-    if len(decisions) > max_decisions:
-        decisions = [decisions[i] for i in sorted(rng.choice(len(decisions), max_decisions, replace=False))]
+    if len(files) > max_decisions:
+        files = [files[i] for i in sorted(rng.choice(len(files), max_decisions, replace=False))]
+    judged: dict[str, dict[str, Any]] = {}
+    if os.path.exists(judged_path):
+        with open(judged_path) as fh:
+            judged = json.load(fh)
     # Not deepcopy: gSDE's exploration matrix is a non-leaf tensor, which deepcopy refuses (the shifted pendulum)
     incumbent_policy, candidate_policy = model._policy_copy(), model._policy_copy()
-    results = []
-    for index, entry in enumerate(decisions):
-        incumbent, candidate, vec_normalize = entry["states"]
-        for policy, state in ((incumbent_policy, incumbent), (candidate_policy, candidate)):
+    for index, kept_file in enumerate(files):
+        if kept_file in judged:
+            continue
+        entry = th.load(os.path.join(decisions_dir, kept_file), weights_only=False)
+        for policy, params in ((incumbent_policy, entry["incumbent"]), (candidate_policy, entry["candidate"])):
             with th.no_grad():
-                for p, saved in zip(policy.actor_parameters(), state.params, strict=True):
+                for p, saved in zip(policy.actor_parameters(), params, strict=True):
                     p.copy_(saved)
-        normalizer = vec_normalize.normalize_obs if vec_normalize is not None else None
+        statistics = entry["vec_normalize"]
+        normalizer = pickle.loads(statistics).normalize_obs if statistics is not None else None
         seeds = [int(s) for s in np.random.default_rng([seed, index]).integers(0, 2**31 - 1, audit_seeds)]
         inc, cand = matched_evaluate(
             [incumbent_policy, candidate_policy],
@@ -182,12 +247,19 @@ def audit_one(
                 "incumbent_return": float(np.mean(inc_mode.returns)),
                 "candidate_return": float(np.mean(cand_mode.returns)),
             }
-        results.append(result)
-    summary = {"lane": target, "variant": variant, "seed": seed, "audit_seeds": audit_seeds, "decisions": results}
-    path = os.path.join(out, f"{result_name(target, variant, seed)}.json")
-    with open(f"{path}.tmp", "w") as fh:
-        json.dump(summary, fh, indent=1)
-    os.replace(f"{path}.tmp", path)
+        judged[kept_file] = result
+        _write_json(judged, judged_path)
+    summary = {
+        "lane": target,
+        "variant": variant,
+        "seed": seed,
+        "audit_seeds": audit_seeds,
+        "decisions": [judged[f] for f in files],
+    }
+    _write_json(summary, os.path.join(out, f"{name}.json"))
+    shutil.rmtree(work)
+    with contextlib.suppress(OSError):  # the last run's: nothing else is in progress
+        os.rmdir(os.path.join(out, "checkpoints"))
     return summary
 
 
@@ -234,10 +306,15 @@ def main() -> None:
     parser.add_argument(
         "--hyperparams", default=None, help="with --tasks: the folder of zoo files (e.g. hyperparams/tuned)"
     )
+    parser.add_argument(
+        "--checkpoint-every", type=int, default=10, help="iterations between a run's checkpoints (a rerun resumes)"
+    )
     parser.add_argument("--out", default="benchmarks/results/gate_audit")
     args = parser.parse_args()
     if args.tasks is not None and args.budget is None:
         parser.error("--tasks needs --budget (a task's zoo entry gives no budget the audit can afford)")
+    if args.checkpoint_every < 1:
+        parser.error(f"--checkpoint-every must be >= 1 (iterations), got {args.checkpoint_every}")
     if args.hyperparams is not None and args.tasks is None:
         parser.error("--hyperparams needs --tasks (the lanes train at the settings of learner_parity.py)")
     hyperparams = os.path.abspath(args.hyperparams) if args.hyperparams is not None else None
@@ -254,7 +331,7 @@ def main() -> None:
             else:
                 jobs.append(
                     (target, variant, seed, args.audit_seeds, args.max_decisions, args.out, args.budget)
-                    + (args.from_step, args.deterministic_reference, hyperparams)
+                    + (args.from_step, args.deterministic_reference, hyperparams, args.checkpoint_every)
                 )
     with ProcessPoolExecutor(max_workers=args.workers) as pool:
         for future in as_completed([pool.submit(audit_one, *job) for job in jobs]):

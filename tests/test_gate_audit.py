@@ -1,4 +1,4 @@
-"""benchmarks/gate_audit.py: the reference verdict and the error rates, against both references."""
+"""benchmarks/gate_audit.py: the reference verdict, the error rates against both references, and a killed audit."""
 
 from __future__ import annotations
 
@@ -76,3 +76,65 @@ def test_a_task_trains_at_the_settings_of_its_hyperparams_folder(audit, monkeypa
     with pytest.raises(SystemExit):
         audit.main()
     assert "--hyperparams needs --tasks" in capsys.readouterr().err
+
+
+class _Killed(Exception):
+    """Stands for the kill of a session's end."""
+
+
+def _kill_on_call(monkeypatch, owner, name: str, call: int) -> None:
+    """``owner.name`` raises ``_Killed`` at its ``call``-th call (1-based)."""
+    original, calls = getattr(owner, name), [0]
+
+    def wrapped(*args, **kwargs):
+        calls[0] += 1
+        if calls[0] == call:
+            raise _Killed
+        return original(*args, **kwargs)
+
+    monkeypatch.setattr(owner, name, wrapped)
+
+
+def test_a_killed_audit_resumes_and_loses_nothing(audit, monkeypatch, tmp_path) -> None:
+    from pathlib import Path
+
+    import sb3_core
+    from sb3_core import CORE
+
+    tuned = str(Path(__file__).resolve().parents[1] / "hyperparams" / "tuned")
+    # The tuned pendulum entry: 512 env steps an iteration, 16 iterations, 5 decisions of which 3 are sampled
+    args = ("sb3_core/PendulumNoVel-Shift-v0", "task", 0, 4, 3)
+    kwargs = {"budget": 8192, "hyperparams": tuned, "checkpoint_every": 2}
+    whole = audit.audit_one(*args, str(tmp_path / "whole"), **kwargs)
+    assert len(whole["decisions"]) == 3
+    assert not (tmp_path / "whole" / "checkpoints").exists()  # removed once the result is written
+
+    out = tmp_path / "killed"
+    work = out / "checkpoints" / "PendulumNoVel-seed0"
+    with monkeypatch.context() as patch:
+        _kill_on_call(patch, CORE, "_decide_on_pairs", 4)  # in training, after checkpoints and 3 kept decisions
+        with pytest.raises(_Killed):
+            audit.audit_one(*args, str(out), **kwargs)
+    assert len(list((work / "decisions").iterdir())) == 3 and any((work / "run").iterdir())
+    assert not (out / "PendulumNoVel-seed0.json").exists()
+
+    starts = []
+    with monkeypatch.context() as patch:
+        learn = CORE.learn
+        patch.setattr(CORE, "learn", lambda self, *a, **k: starts.append(self.num_timesteps) or learn(self, *a, **k))
+        _kill_on_call(patch, sb3_core, "matched_evaluate", 2)  # in judging, after the first decision's
+        with pytest.raises(_Killed):
+            audit.audit_one(*args, str(out), **kwargs)
+    assert starts and starts[0] > 0  # training went on from a checkpoint
+    assert (work / "trained.json").exists() and (work / "judged.json").exists()
+
+    evaluations = []
+    with monkeypatch.context() as patch:
+        patch.setattr(CORE, "learn", lambda *a, **k: pytest.fail("a trained run is not trained again"))
+        original = sb3_core.matched_evaluate
+        patch.setattr(sb3_core, "matched_evaluate", lambda *a, **k: evaluations.append(1) or original(*a, **k))
+        resumed = audit.audit_one(*args, str(out), **kwargs)
+    assert len(evaluations) == 2  # only the two decisions not judged before the kill
+    # Continuing from the checkpoint and the kept decisions gives the uninterrupted audit, number for number
+    assert resumed == whole
+    assert not work.exists()
