@@ -34,6 +34,7 @@ from __future__ import annotations
 
 import argparse
 import contextlib
+import functools
 import json
 import math
 import os
@@ -75,17 +76,10 @@ def result_name(target: str, variant: str, seed: int) -> str:
     return f"{target}-{variant}-seed{seed}" if target in LANES else f"{task_name(target)}-seed{seed}"
 
 
-def _save_atomically(obj: Any, path: str) -> None:
-    import torch as th
-
-    th.save(obj, f"{path}.tmp")
-    os.replace(f"{path}.tmp", path)
-
-
-def _write_json(obj: Any, path: str) -> None:
-    with open(f"{path}.tmp", "w") as fh:
-        json.dump(obj, fh, indent=1)
-    os.replace(f"{path}.tmp", path)
+def _kept_files(decisions_dir: str) -> list[str]:
+    """The decisions a run has kept, in the order taken (``<iteration>-<sequence>.pt``; a kill's temporary files
+    left out)."""
+    return sorted(f for f in os.listdir(decisions_dir) if f.endswith(".pt"))
 
 
 def audit_one(
@@ -117,7 +111,9 @@ def audit_one(
     from sb3_core import CORE, GateCallback, matched_evaluate
     from sb3_core.common.base import CheckpointError
     from sb3_core.common.checkpoints import RunCheckpointCallback, list_checkpoints, resume
+    from sb3_core.common.files import atomic_write_text
     from sb3_core.common.gate import two_sided_penalty
+    from sb3_core.common.persistence import atomic_save
 
     name = result_name(target, variant, seed)
     work = os.path.join(out, "checkpoints", name)
@@ -136,14 +132,15 @@ def audit_one(
             super()._decide_on_pairs(u_rollout, gate_steps, final)
             for record in pending:
                 if record["reason"] == "gate" and record["timesteps"] >= from_step:
-                    kept = len(os.listdir(decisions_dir))
                     state = {
                         "record": record,
                         "incumbent": incumbent.params,
                         "candidate": candidate.params,
                         "vec_normalize": statistics,
                     }
-                    _save_atomically(state, os.path.join(decisions_dir, f"{record['iteration']:08d}-{kept:05d}.pt"))
+                    sequence = len(_kept_files(decisions_dir))
+                    path = os.path.join(decisions_dir, f"{record['iteration']:08d}-{sequence:05d}.pt")
+                    atomic_save(functools.partial(th.save, state), path)
 
     class Keep(GateCallback):
         def _on_gate_decision(self, record) -> bool:  # type: ignore[no-untyped-def]
@@ -171,14 +168,14 @@ def audit_one(
         for stale in (trained_path, judged_path):
             if os.path.exists(stale):
                 os.remove(stale)
-        for kept_file in os.listdir(decisions_dir):
+        for kept_file in _kept_files(decisions_dir):
             if int(kept_file.split("-")[0]) > getattr(model, "gate_iteration", 0):
                 os.remove(os.path.join(decisions_dir, kept_file))
         callbacks = [Keep(), RunCheckpointCallback(run_dir, save_freq=checkpoint_every, keep=2)]
         resumed = model.num_timesteps > 0
         model.learn(max(0, budget - model.num_timesteps), callback=callbacks, reset_num_timesteps=not resumed)
-        _write_json({"num_timesteps": int(model.num_timesteps)}, trained_path)
-    files = sorted(f for f in os.listdir(decisions_dir) if f.endswith(".pt"))
+        atomic_write_text(trained_path, json.dumps({"num_timesteps": int(model.num_timesteps)}))
+    files = _kept_files(decisions_dir)
     rng = np.random.default_rng(seed)
     if len(files) > max_decisions:
         files = [files[i] for i in sorted(rng.choice(len(files), max_decisions, replace=False))]
@@ -248,7 +245,7 @@ def audit_one(
                 "candidate_return": float(np.mean(cand_mode.returns)),
             }
         judged[kept_file] = result
-        _write_json(judged, judged_path)
+        atomic_write_text(judged_path, json.dumps(judged, indent=1))
     summary = {
         "lane": target,
         "variant": variant,
@@ -256,7 +253,7 @@ def audit_one(
         "audit_seeds": audit_seeds,
         "decisions": [judged[f] for f in files],
     }
-    _write_json(summary, os.path.join(out, f"{name}.json"))
+    atomic_write_text(os.path.join(out, f"{name}.json"), json.dumps(summary, indent=1))
     shutil.rmtree(work)
     with contextlib.suppress(OSError):  # the last run's: nothing else is in progress
         os.rmdir(os.path.join(out, "checkpoints"))
