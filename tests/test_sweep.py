@@ -186,6 +186,36 @@ def test_resuming_into_another_sweeps_folder_is_refused(tmp_path):
         sweep.run_sweep(tiny_spec(methods=["ppo"], budget=1024), tmp_path, workers=1)
 
 
+def test_a_results_folder_resumes_from_another_copy_of_the_checkout(tmp_path, monkeypatch):
+    # Two copies of a checkout (a clone, a snapshot), each with its own hyperparams/tuned
+    first, second = tmp_path / "first", tmp_path / "second"
+    for checkout in (first, second):
+        (checkout / "hyperparams" / "tuned").mkdir(parents=True)
+    results = tmp_path / "results"
+    results.mkdir()
+    spec_path = str(results / "spec.yaml")
+
+    monkeypatch.setattr(sweep, "_checkout", lambda: first)
+    spec = tiny_spec(hyperparams=str(first / "hyperparams" / "tuned"))
+    record = spec.to_record()
+    assert record["hyperparams"] == "hyperparams/tuned"  # spec.yaml names no path of the machine
+    Path(spec_path).write_text(yaml.safe_dump(record, sort_keys=False))
+
+    monkeypatch.setattr(sweep, "_checkout", lambda: second)
+    from sb3_core.evidence.evaluate import sweep_spec
+
+    assert sweep_spec(str(results)).hyperparams == str(second / "hyperparams" / "tuned")
+    sweep._check_same_spec(tiny_spec(hyperparams=str(second / "hyperparams" / "tuned")), spec_path)
+    (second / "other").mkdir()
+    with pytest.raises(SpecError, match="hyperparams='hyperparams/tuned', the spec says 'other'"):
+        sweep._check_same_spec(tiny_spec(hyperparams=str(second / "other")), spec_path)
+    outside = tmp_path / "outside"
+    outside.mkdir()
+    with pytest.raises(SpecError, match="use another results folder"):
+        sweep._check_same_spec(tiny_spec(hyperparams=str(outside)), spec_path)
+    assert tiny_spec(hyperparams=str(outside)).to_record()["hyperparams"] == str(outside)
+
+
 def _swept_with_a_copy_of(algo: str, tmp_path) -> tuple[SweepSpec, Path, Path]:
     """A tiny sweep of ``algo`` run on a copy of its hyperparameter file: the spec, the copy and the results."""
     import shutil

@@ -57,7 +57,7 @@ def sweep_spec(results_dir: str) -> SweepSpec:
     if not os.path.isfile(spec_path):
         raise SpecError(f"{results_dir} holds no sweep (no spec.yaml)")
     with open(spec_path, encoding="utf-8") as fh:
-        return SweepSpec.from_dict(yaml.safe_load(fh) or {}, source=spec_path)
+        return SweepSpec.from_record(yaml.safe_load(fh) or {}, source=spec_path)
 
 
 def kept_policy_path(results_dir: str, record: dict[str, Any]) -> str | None:
@@ -139,7 +139,7 @@ def evaluate_results(results_dir: str, out_dir: str, eval_seeds: int, stream: An
     spec = dataclasses.replace(sweep_spec(results_dir), eval_seeds=eval_seeds)
     out_spec = os.path.join(out_dir, "spec.yaml")
     _check_same_spec(spec, out_spec)
-    atomic_write_text(out_spec, yaml.safe_dump(spec.to_dict(), sort_keys=False))
+    atomic_write_text(out_spec, yaml.safe_dump(spec.to_record(), sort_keys=False))
 
     scored = []
     for run, record, model_path in kept_runs(results_dir, spec, stream):

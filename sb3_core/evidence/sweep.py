@@ -305,6 +305,16 @@ class SweepSpec:
             out[key] = list(out[key])
         return out
 
+    def to_record(self) -> dict[str, Any]:
+        """The spec as a results folder's ``spec.yaml`` keeps it: :meth:`to_dict`, with a hyperparameter folder
+        inside this checkout written relative to it, so the folder reads the same from another clone or copy."""
+        return {**self.to_dict(), "hyperparams": portable_folder(self.hyperparams)}
+
+    @classmethod
+    def from_record(cls, raw: Mapping[str, Any], source: str = "<record>") -> SweepSpec:
+        """The spec of a results folder's ``spec.yaml`` (:meth:`to_record`'s inverse)."""
+        return cls.from_dict({**raw, "hyperparams": checkout_folder(raw.get("hyperparams"))}, source=source)
+
     @property
     def primary_preset(self) -> str:
         return SUITES[self.suite].primary_preset
@@ -385,6 +395,26 @@ class RunSpec:
 
 #: Zoo keys of an entry the sweep runner does not apply (it rejects them rather than ignore them).
 UNSUPPORTED_KEYS = frozenset({"env_wrapper", "vec_env_wrapper", "frame_stack", "callback"})
+
+
+def _checkout() -> Path:
+    """The checkout this package runs from: the folder of ``sb3_core/`` and ``hyperparams/``."""
+    return Path(__file__).resolve().parents[2]
+
+
+def portable_folder(folder: str | None) -> str | None:
+    """``folder`` relative to this checkout (POSIX separators) when it lies inside it, else as it is."""
+    if folder is None:
+        return None
+    path = Path(folder).resolve()
+    return path.relative_to(_checkout()).as_posix() if path.is_relative_to(_checkout()) else str(folder)
+
+
+def checkout_folder(folder: str | None) -> str | None:
+    """:func:`portable_folder`'s inverse: a relative folder is read inside this checkout."""
+    if folder is None or os.path.isabs(str(folder)):
+        return folder
+    return str(_checkout() / str(folder))
 
 
 def _hyperparams_folder(folder: str | None) -> str:
@@ -914,7 +944,7 @@ def run_sweep(
     os.makedirs(os.path.join(results_dir, "runs"), exist_ok=True)
     spec_path = os.path.join(results_dir, "spec.yaml")
     _check_same_spec(spec, spec_path)
-    atomic_write_text(spec_path, yaml.safe_dump(spec.to_dict(), sort_keys=False))
+    atomic_write_text(spec_path, yaml.safe_dump(spec.to_record(), sort_keys=False))
 
     for stale in Path(results_dir, "runs").glob(".*.tmp"):
         stale.unlink()  # a write a kill interrupted: the run it belonged to is redone
@@ -955,7 +985,10 @@ def _check_same_spec(spec: SweepSpec, spec_path: str) -> None:
         return
     with open(spec_path, encoding="utf-8") as fh:
         old = yaml.safe_load(fh) or {}
-    new = spec.to_dict()
+    # A folder is compared as spec.yaml keeps it (relative to the checkout): the same sweep resumed from another
+    # clone or copy of the repository is the same sweep
+    old = {**old, "hyperparams": portable_folder(old.get("hyperparams"))}
+    new = spec.to_record()
     for key in ("suite", "budget", "presets", "eval_seeds", "hyperparams", "overrides"):
         if old.get(key) != new.get(key):
             raise SpecError(

@@ -31,7 +31,7 @@ presets:
 - severe
 - co-shift
 eval_seeds: 20
-hyperparams: /tmp/snapF/hyperparams/tuned
+hyperparams: hyperparams/tuned
 overrides: {}
 checkpoint_every: 10
 name: fast-tuned
