@@ -46,7 +46,7 @@ from typing import Any
 import numpy as np
 from learner_parity import LANES, VARIANTS, build_run
 
-from sb3_core.evidence.sweep import task_name
+from sb3_core.evidence.sweep import portable_folder, task_name
 
 #: The references a decision is judged against: the gate's own kind of actions, and the modes
 REFERENCES = ("stochastic", "deterministic")
@@ -334,8 +334,8 @@ def main() -> None:
         for future in as_completed([pool.submit(audit_one, *job) for job in jobs]):
             summaries.append(future.result())
     where = "tasks" if args.tasks is not None else f"{args.variant} lanes"
-    if args.hyperparams is not None:
-        where += f" at the settings of {args.hyperparams}"
+    if hyperparams is not None:
+        where += f" at the settings of {portable_folder(hyperparams)}"  # the checkout's folder, not this machine's
     late = f", decisions from step {args.from_step}" if args.from_step else ""
     lines = [
         f"Gate audit: deployed decisions re-judged on {args.audit_seeds} fresh matched seeds (stochastic, common "
