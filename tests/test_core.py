@@ -213,6 +213,17 @@ def test_same_seed_same_run() -> None:
     assert all(th.equal(a, b) for a, b in zip(params_a, params_b, strict=True))
 
 
+@pytest.mark.parametrize("gate_mode", ["paired", "separate"])
+def test_without_a_gate_gate_every_changes_nothing(gate_mode: str) -> None:
+    # The sweep's no-gate ablations count gate_every as inert (Method.inert): the runs must be the same
+    def run(gate_every: int) -> list[th.Tensor]:
+        model = CORE("MlpLstmPolicy", PENDULUM, **FAST, gate=False, gate_mode=gate_mode, gate_every=gate_every)
+        model.learn(384)
+        return [p.detach() for p in model.policy.parameters()]
+
+    assert all(th.equal(a, b) for a, b in zip(run(1), run(3), strict=True))
+
+
 def test_budget_parity_counts_gate_steps() -> None:
     recorder = Recorder()
     model = CORE("MlpLstmPolicy", PENDULUM, **FAST, **FAST_GATE)

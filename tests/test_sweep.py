@@ -186,6 +186,20 @@ def test_resuming_into_another_sweeps_folder_is_refused(tmp_path):
         sweep.run_sweep(tiny_spec(methods=["ppo"], budget=1024), tmp_path, workers=1)
 
 
+def test_a_no_gate_run_is_not_refused_for_the_gate_pace_it_ran_with(tmp_path):
+    (run,) = tiny_spec(methods=["core_no_gate"]).runs()
+    config = sweep._json_safe(sweep.resolve_run(run).hyperparams)
+    assert config["gate"] is False and config["gate_every"] == 1
+    # trained before the ablation pinned gate_every (at an entry's 2): without a gate the pace has no effect
+    sweep._check_same_config(run, {"status": "ok", "config": {**config, "gate_every": 2}}, str(tmp_path))
+    with pytest.raises(SpecError, match="n_epochs"):
+        sweep._check_same_config(run, {"status": "ok", "config": {**config, "n_epochs": 99}}, str(tmp_path))
+    (gated,) = tiny_spec(methods=["core"]).runs()
+    gated_config = sweep._json_safe(sweep.resolve_run(gated).hyperparams)
+    with pytest.raises(SpecError, match="gate_every"):
+        sweep._check_same_config(gated, {"status": "ok", "config": {**gated_config, "gate_every": 2}}, str(tmp_path))
+
+
 def test_a_results_folder_resumes_from_another_copy_of_the_checkout(tmp_path, monkeypatch):
     # Two copies of a checkout (a clone, a snapshot), each with its own hyperparams/tuned
     first, second = tmp_path / "first", tmp_path / "second"

@@ -120,10 +120,13 @@ class Method:
 
     :param zoo_algo: the zoo's algorithm name; its file is ``<hyperparams>/<zoo_algo>.yml``
     :param overrides: hyperparameters set over the file's entry (the ablation switches)
+    :param inert: hyperparameters the switches leave without effect (``gate_every`` without a gate): a finished
+        run is not refused for having run with another value of one
     """
 
     zoo_algo: str
     overrides: Mapping[str, Any] = field(default_factory=dict)
+    inert: frozenset[str] = frozenset()
 
     @property
     def algo_class(self) -> type:
@@ -138,13 +141,16 @@ class Method:
 METHODS: dict[str, Method] = {
     "core": Method("core"),
     # gate_every paces the gate alone: pinned to 1 here so that the ablations' runs do not depend on the pace an
-    # entry sets for the paired gate (MetaWorld's: 3)
-    "core_no_gate": Method("core", {"gate": False, "gate_every": 1}),
+    # entry sets for the paired gate (MetaWorld's: 3). Without a gate it has no effect, so runs from before the
+    # pin (fast_tuned's, at the tuned entry's 2) stay valid
+    "core_no_gate": Method("core", {"gate": False, "gate_every": 1}, inert=frozenset({"gate_every"})),
     # The first gate design: extra matched gate episodes (capped at 200 steps) after each update
     "core_separate_gate": Method("core", {"gate_mode": "separate", "gate_horizon": 200, "gate_every": 1}),
     "core_no_robust": Method("core", {"robust": False}),
     "core_no_history": Method("core", {"policy": "MlpPolicy"}),
-    "core_no_history_no_gate": Method("core", {"policy": "MlpPolicy", "gate": False, "gate_every": 1}),
+    "core_no_history_no_gate": Method(
+        "core", {"policy": "MlpPolicy", "gate": False, "gate_every": 1}, inert=frozenset({"gate_every"})
+    ),
     "ppo_cvar": Method("ppo_cvar"),
     "trpo_u": Method("trpo_u"),
     "recurrent_ppo": Method("ppo_lstm"),
@@ -1009,7 +1015,8 @@ def _check_same_config(
 ) -> None:
     """A finished run is skipped only if the spec still gives it the hyperparameters it was trained with: an edited
     hyperparameter file leaves the spec as it was, and resuming would mix the two settings in one table. A key
-    the entry gained since the run is no change where its value is the constructor's default.
+    the entry gained since the run is no change where its value is the constructor's default, nor is a key the
+    method's switches leave without effect (:attr:`Method.inert`).
 
     :param resolved: the run's entry when the caller has resolved it already (None: resolved here)
     """
@@ -1026,7 +1033,8 @@ def _check_same_config(
     for key in set(now) - set(before):
         if key in defaults and _json_safe(defaults[key]) == now[key]:
             before[key] = now[key]
-    changed = sorted(key for key in set(now) | set(before) if now.get(key) != before.get(key))
+    inert = METHODS[run.method].inert if run.method in METHODS else frozenset()
+    changed = sorted(key for key in set(now) | set(before) if now.get(key) != before.get(key) and key not in inert)
     if changed:
         shown = [f"{key}: {_setting(before, key, defaults)} -> {_setting(now, key, defaults)}" for key in changed]
         detail = ", ".join(shown)
