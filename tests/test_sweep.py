@@ -220,6 +220,8 @@ def test_a_results_folder_resumes_from_another_copy_of_the_checkout(tmp_path, mo
 
     assert sweep_spec(str(results)).hyperparams == str(second / "hyperparams" / "tuned")
     sweep._check_same_spec(tiny_spec(hyperparams=str(second / "hyperparams" / "tuned")), spec_path)
+    monkeypatch.chdir(second / "hyperparams")  # the record's relative folder is not read from the working directory
+    sweep._check_same_spec(tiny_spec(hyperparams=str(second / "hyperparams" / "tuned")), spec_path)
     (second / "other").mkdir()
     with pytest.raises(SpecError, match="hyperparams='hyperparams/tuned', the spec says 'other'"):
         sweep._check_same_spec(tiny_spec(hyperparams=str(second / "other")), spec_path)

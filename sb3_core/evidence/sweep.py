@@ -409,9 +409,10 @@ def _checkout() -> Path:
 
 
 def portable_folder(folder: str | None) -> str | None:
-    """``folder`` relative to this checkout (POSIX separators) when it lies inside it, else as it is."""
-    if folder is None:
-        return None
+    """``folder`` relative to this checkout (POSIX separators) when it lies inside it, else as it is. A relative
+    folder is taken as relative to the checkout already (a ``spec.yaml``'s), not to the working directory."""
+    if folder is None or not os.path.isabs(str(folder)):
+        return folder
     path = Path(folder).resolve()
     return path.relative_to(_checkout()).as_posix() if path.is_relative_to(_checkout()) else str(folder)
 
