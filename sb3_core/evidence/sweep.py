@@ -1034,7 +1034,7 @@ def _check_same_config(
     for key in set(now) - set(before):
         if key in defaults and _json_safe(defaults[key]) == now[key]:
             before[key] = now[key]
-    inert = METHODS[run.method].inert if run.method in METHODS else frozenset()
+    inert = METHODS[run.method].inert  # resolve_run above has looked the method up
     changed = sorted(key for key in set(now) | set(before) if now.get(key) != before.get(key) and key not in inert)
     if changed:
         shown = [f"{key}: {_setting(before, key, defaults)} -> {_setting(now, key, defaults)}" for key in changed]
