@@ -45,14 +45,15 @@ sweep metaworld_300k_baselines metaworld_300k
 audit gate_audit_metaworld_adopted --tasks sb3_core/MetaWorld-faucet-open-v3-Shift-v0 \
     sb3_core/MetaWorld-reach-v3-Shift-v0 --seeds 3 1 --budget 300000 --from-step 150000 --max-decisions 10 \
     --audit-seeds 32 --deterministic-reference
-sweep fast_tuned fast_tuned
-audit gate_audit_pendulum_tuned --tasks sb3_core/PendulumNoVel-Shift-v0 --seeds 1 2 3 --budget 100000 \
-    --hyperparams "$here/../hyperparams/tuned"
+# The CartPole suites first: their runs take minutes, the pendulum's (RecurrentPPO's above all) up to half an hour
 sweep fast_cartpole_tuned fast_cartpole_tuned
 audit gate_audit_cartpole_tuned --tasks sb3_core/CartPoleNoVel-Shift-v0 --seeds 1 2 3 --budget 100000 \
     --hyperparams "$here/../hyperparams/tuned"
-sweep fast_lane_settings fast_lane_settings
 sweep fast_cartpole_lane_settings fast_cartpole_lane_settings
+sweep fast_tuned fast_tuned
+audit gate_audit_pendulum_tuned --tasks sb3_core/PendulumNoVel-Shift-v0 --seeds 1 2 3 --budget 100000 \
+    --hyperparams "$here/../hyperparams/tuned"
+sweep fast_lane_settings fast_lane_settings
 
 # Each report with the gate audit of its settings (benchmarks/gate_audit.py): those run above, and the lanes' at
 # their hand-set settings (committed)
