@@ -458,6 +458,19 @@ def test_cli_dry_run_lists_each_runs_state_in_the_results_folder(tmp_path, capsy
     # nothing ran and nothing was written: a dry run leaves the folder as it was
     assert not (out / "spec.yaml").exists()
 
+    # A finished run the sweep would refuse (trained with other hyperparameters) is reported as such, and the dry
+    # run fails as the sweep would
+    record = sweep.read_result(sweep.result_path(out, "PendulumNoVel__core__seed0"))
+    config = sweep._json_safe(sweep.resolve_run(runs["PendulumNoVel__core__seed0"]).hyperparams)
+    sweep.write_result(out, {**record, "config": {**config, "n_epochs": 99}})
+    assert sweep.main([path, "--out", str(out), "--dry-run"]) == 2
+    captured = capsys.readouterr()
+    states = {line.split()[0]: " ".join(line.split()[1:]) for line in captured.out.splitlines()[:-1]}
+    expected = f"refused, trained with other hyperparameters (n_epochs: 99 -> {config['n_epochs']!r})"
+    assert states["PendulumNoVel__core__seed0"] == expected
+    assert captured.out.splitlines()[-1].startswith("4 runs: 0 done, 1 failed, 2 to do")
+    assert "1 finished runs were trained with other hyperparameters" in captured.err
+
 
 def test_evidence_cli_lists_commands(capsys):
     from sb3_core.evidence.__main__ import main

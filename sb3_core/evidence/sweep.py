@@ -1011,11 +1011,9 @@ def _setting(config: Mapping[str, Any], key: str, defaults: Mapping[str, Any]) -
     return f"unset (the default {defaults[key]!r})" if key in defaults else "unset"
 
 
-def _check_same_config(
-    run: RunSpec, previous: Mapping[str, Any], results_dir: str, resolved: ResolvedEntry | None = None
-) -> None:
-    """A finished run is skipped only if the spec still gives it the hyperparameters it was trained with: an edited
-    hyperparameter file leaves the spec as it was, and resuming would mix the two settings in one table. A key
+def _config_changes(run: RunSpec, previous: Mapping[str, Any], resolved: ResolvedEntry | None = None) -> list[str]:
+    """The hyperparameters a finished run was trained with that the spec now gives otherwise, each as
+    ``"key: before -> now"`` (empty for a run the spec still gives what it ran with, and for a failed run). A key
     the entry gained since the run is no change where its value is the constructor's default, nor is a key the
     method's switches leave without effect (:attr:`Method.inert`).
 
@@ -1024,7 +1022,7 @@ def _check_same_config(
     from zoo_plugin.validation import constructor_parameters
 
     if previous.get("status") != "ok" or previous.get("config") is None:
-        return
+        return []
     resolved = resolved or resolve_run(run)
     now = _json_safe(resolved.hyperparams)
     before = dict(previous["config"])
@@ -1036,12 +1034,23 @@ def _check_same_config(
             before[key] = now[key]
     inert = METHODS[run.method].inert  # resolve_run above has looked the method up
     changed = sorted(key for key in set(now) | set(before) if now.get(key) != before.get(key) and key not in inert)
+    return [f"{key}: {_setting(before, key, defaults)} -> {_setting(now, key, defaults)}" for key in changed]
+
+
+def _check_same_config(
+    run: RunSpec, previous: Mapping[str, Any], results_dir: str, resolved: ResolvedEntry | None = None
+) -> None:
+    """A finished run is skipped only if the spec still gives it the hyperparameters it was trained with
+    (:func:`_config_changes`): an edited hyperparameter file leaves the spec as it was, and resuming would mix the
+    two settings in one table.
+
+    :param resolved: the run's entry when the caller has resolved it already (None: resolved here)
+    """
+    changed = _config_changes(run, previous, resolved)
     if changed:
-        shown = [f"{key}: {_setting(before, key, defaults)} -> {_setting(now, key, defaults)}" for key in changed]
-        detail = ", ".join(shown)
         raise SpecError(
             f"{result_path(results_dir, run.run_id)} was trained with other hyperparameters than the spec gives it "
-            f"now ({detail}); use another results folder"
+            f"now ({', '.join(changed)}); use another results folder"
         )
 
 
@@ -1182,12 +1191,16 @@ def _run_ray(
 
 
 def run_state(results_dir: str | os.PathLike[str], run: RunSpec) -> str:
-    """Where a run of a sweep stands in ``results_dir``: ``done`` (with its mean return), ``failed`` (with the
-    error's type), ``to do, resumes from a checkpoint at N env steps`` or ``to do``."""
+    """Where a run of a sweep stands in ``results_dir``: ``done`` (with its mean return), ``refused`` (finished
+    with hyperparameters the spec no longer gives it: the sweep stops on it), ``failed`` (with the error's type),
+    ``to do, resumes from a checkpoint at N env steps`` or ``to do``."""
     from sb3_core.common.checkpoints import checkpoint_timesteps, list_checkpoints
 
     record = read_result(result_path(results_dir, run.run_id))
     if record is not None and record.get("status") == "ok":
+        changed = _config_changes(run, record)
+        if changed:
+            return f"refused, trained with other hyperparameters ({', '.join(changed)})"
         return f"done, mean return {record['mean_return']:.1f}"
     if record is not None:
         return f"failed, {(record.get('error') or {}).get('type', 'no error recorded')}"
@@ -1225,17 +1238,31 @@ def main(argv: Sequence[str] | None = None) -> int:
         print(f"error: {error}", file=sys.stderr)
         return 2
     if args.dry_run:
+        # What the sweep itself would refuse, the dry run reports: the folder's spec, then each finished run's config
+        try:
+            _check_same_spec(spec, os.path.join(args.out, "spec.yaml"))
+        except SpecError as error:
+            print(f"error: {error}", file=sys.stderr)
+            return 2
         states = [run_state(args.out, run) for run in runs]
         width = max(len(run.run_id) for run in runs)
         for run, state in zip(runs, states, strict=True):
             print(f"{run.run_id:<{width}}  {state}")
         done = sum(state.startswith("done") for state in states)
         failed = sum(state.startswith("failed") for state in states)
+        refused = sum(state.startswith("refused") for state in states)
         resumable = sum("checkpoint" in state for state in states)
         print(
-            f"{len(runs)} runs: {done} done, {failed} failed, {len(runs) - done - failed} to do "
+            f"{len(runs)} runs: {done} done, {failed} failed, {len(runs) - done - failed - refused} to do "
             f"({resumable} from a checkpoint); results in {args.out}"
         )
+        if refused:
+            print(
+                f"error: {refused} finished runs were trained with other hyperparameters than the spec gives them now: "
+                "the sweep stops on them (remove them to run them again, or use another results folder)",
+                file=sys.stderr,
+            )
+            return 2
         return 0
     report = run_sweep(spec, args.out, args.backend, args.workers, args.address, args.retry_failed)
     return 0 if not report.failed else 1
