@@ -40,19 +40,20 @@ def test_the_queue_runs_every_sweep_then_the_reports(tmp_path):
     assert [Path(s).name for s in sweeps] == [
         "metaworld_300k_horizon_200.yml",
         "metaworld_300k_baselines.yml",
-        "fast_tuned.yml",
+        # the CartPole suites first: their runs take minutes
         "fast_cartpole_tuned.yml",
-        "fast_lane_settings.yml",
         "fast_cartpole_lane_settings.yml",
+        "fast_tuned.yml",
+        "fast_lane_settings.yml",
     ]
     assert all(Path(s).is_file() for s in sweeps)  # every spec the queue names exists
-    assert f"--out {tmp_path}/results/fast_tuned --workers 3" in calls[3]
+    assert f"--out {tmp_path}/results/fast_cartpole_tuned --workers 3" in calls[3]
     reports = [c for c in calls if c.split()[:3] == ["-m", "sb3_core.evidence", "report"]]
     assert len(reports) == 5 and len(calls) == 14
     assert f"--join {tmp_path}/results/metaworld_300k_horizon_200" in reports[0]
     # each gate audit runs after the sweep whose settings it audits, before the reports
     audit_runs = [c for c in calls if c.split()[0].endswith("gate_audit.py")]
-    assert [calls.index(c) for c in audit_runs] == [2, 4, 6]
+    assert [calls.index(c) for c in audit_runs] == [2, 4, 7]
     assert all(Path(c.split()[0]).is_file() and "--tasks" in c for c in audit_runs)
     assert all("--hyperparams" in c and Path(c.split("--hyperparams ")[1].split()[0]).is_dir() for c in audit_runs[1:])
     audited = {c.split("--out ")[1].split()[0] for c in audit_runs}
@@ -70,4 +71,4 @@ def test_a_failed_sweep_lets_the_queue_go_on_and_exit_1(tmp_path):
 
 def test_a_sweep_stopped_by_a_signal_stops_the_queue(tmp_path):
     rc, calls = _queue(tmp_path, fail_on="fast_tuned.yml", fail_status=143)
-    assert rc == 143 and len(calls) == 4  # nothing after the stopped sweep
+    assert rc == 143 and len(calls) == 7  # nothing after the stopped sweep
