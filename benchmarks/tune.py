@@ -9,7 +9,7 @@ Each study lives in an Optuna journal file, ``<out>/<algo>__<lane>.log`` (text, 
 that the same command resumes a killed tuning: the trials a killed process left running are marked failed and run
 again, and ``--max-total-trials`` stops each study at the budget.
 
-    python benchmarks/tune.py run --lanes sb3_core/PendulumNoVel-Shift-v0 --trials 16 --timesteps 100000
+    python benchmarks/tune.py run --lanes sb3_core/PendulumNoVel-Shift-v0 --trials 20 --timesteps 100000
     python benchmarks/tune.py summary                      # -> <out>/summary.md
     python benchmarks/tune.py write --to hyperparams/tuned  # zoo files of the best trials, for a sweep's `hyperparams`
 """
