@@ -471,6 +471,12 @@ def test_cli_dry_run_lists_each_runs_state_in_the_results_folder(tmp_path, capsy
     assert captured.out.splitlines()[-1].startswith("4 runs: 0 done, 1 failed, 2 to do")
     assert "1 finished runs were trained with other hyperparameters" in captured.err
 
+    # A folder of another sweep (here another budget) is refused by the dry run as by the sweep
+    record = SweepSpec.from_file(path).to_record()
+    (out / "spec.yaml").write_text(yaml.safe_dump({**record, "budget": record["budget"] + 1}, sort_keys=False))
+    assert sweep.main([path, "--out", str(out), "--dry-run"]) == 2
+    assert "this folder holds a sweep with budget=" in capsys.readouterr().err
+
 
 def test_evidence_cli_lists_commands(capsys):
     from sb3_core.evidence.__main__ import main
