@@ -120,13 +120,16 @@ class Method:
 
     :param zoo_algo: the zoo's algorithm name; its file is ``<hyperparams>/<zoo_algo>.yml``
     :param overrides: hyperparameters set over the file's entry (the ablation switches)
-    :param inert: hyperparameters the switches leave without effect (``gate_every`` without a gate): a finished
-        run is not refused for having run with another value of one
     """
 
     zoo_algo: str
     overrides: Mapping[str, Any] = field(default_factory=dict)
-    inert: frozenset[str] = frozenset()
+
+    @property
+    def inert(self) -> frozenset[str]:
+        """Hyperparameters the switches leave without effect (``gate_every`` without a gate): a finished run is not
+        refused for having run with another value of one."""
+        return frozenset({"gate_every"}) if self.overrides.get("gate") is False else frozenset()
 
     @property
     def algo_class(self) -> type:
@@ -143,14 +146,12 @@ METHODS: dict[str, Method] = {
     # gate_every paces the gate alone: pinned to 1 here so that the ablations' runs do not depend on the pace an
     # entry sets for the paired gate (MetaWorld's: 3). Without a gate it has no effect, so runs from before the
     # pin (fast_tuned's, at the tuned entry's 2) stay valid
-    "core_no_gate": Method("core", {"gate": False, "gate_every": 1}, inert=frozenset({"gate_every"})),
+    "core_no_gate": Method("core", {"gate": False, "gate_every": 1}),
     # The first gate design: extra matched gate episodes (capped at 200 steps) after each update
     "core_separate_gate": Method("core", {"gate_mode": "separate", "gate_horizon": 200, "gate_every": 1}),
     "core_no_robust": Method("core", {"robust": False}),
     "core_no_history": Method("core", {"policy": "MlpPolicy"}),
-    "core_no_history_no_gate": Method(
-        "core", {"policy": "MlpPolicy", "gate": False, "gate_every": 1}, inert=frozenset({"gate_every"})
-    ),
+    "core_no_history_no_gate": Method("core", {"policy": "MlpPolicy", "gate": False, "gate_every": 1}),
     "ppo_cvar": Method("ppo_cvar"),
     "trpo_u": Method("trpo_u"),
     "recurrent_ppo": Method("ppo_lstm"),
