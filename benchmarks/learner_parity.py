@@ -357,7 +357,8 @@ def summary(records: list[dict[str, Any]], methods: list[str], baseline: str | N
             means = np.array([r["mean_return"] for r in runs])
             speed = float(np.mean([r["steps_per_second"] for r in runs]))
             # Returns can be negative (pendulum): the ratio is "how far from RecurrentPPO", signed
-            rel = (means.mean() - ref_mean) / abs(ref_mean) if np.isfinite(ref_mean) and ref_mean else float("nan")
+            # Blank where the folder holds no RecurrentPPO run to compare with
+            rel = f"{(means.mean() - ref_mean) / abs(ref_mean):+.1%}" if np.isfinite(ref_mean) and ref_mean else ""
             gates = [r["gate"] for r in runs if r.get("gate")]
             gate = (
                 f"promotes {np.mean([g['promotion_rate'] for g in gates]):.0%} of "
@@ -368,7 +369,7 @@ def summary(records: list[dict[str, Any]], methods: list[str], baseline: str | N
             )
             row = (
                 f"| {lane} | {variant} | {method} | {len(runs)} | {means.mean():.1f} | {means.min():.1f} | "
-                f"{cvar(means, 0.4):.1f} | {speed:.0f} | {rel:+.1%} | {gate} |"
+                f"{cvar(means, 0.4):.1f} | {speed:.0f} | {rel} | {gate} |"
             )
             if baseline:
                 shared = [r for r in runs if r["seed"] in base]

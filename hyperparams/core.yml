@@ -62,9 +62,11 @@ sb3_core/PendulumNoVel-Shift-v0: &pendulum_shift
   sde_sample_freq: 4
   target_kl: 0.2
   # The two sides of a pair draw their own action noise (the reset seed, so the start and the shift condition,
-  # stays shared): with common noise the pair's episodes are near-duplicates in the learner's batch. 20 seeds,
-  # -425.3 / -715.6 / -566.2 against common noise's -555.3 / -812.6 / -688.7 and no gate's -472.6 / -899.6 /
-  # -653.7 (benchmarks/learner_factors.py gate_keep_independent_noise)
+  # stays shared): with common noise the pair's episodes are near-duplicates in the learner's batch. Chosen on
+  # runs that do not reproduce (20 seeds, -425.3 / -715.6 / -566.2 against common noise's -555.3 / -812.6 /
+  # -688.7, each arm from another snapshot). Both arms trained again at 70989b3, 20 seeds: own noise -489.0 /
+  # -816.2 / -656.4, no gate -532.5 / -876.2 / -708.9 (benchmarks/results/pendulum_gate_rerun); common noise
+  # not measured again
   gate_common_noise: false
 sb3_core/PendulumNoVel-Shift-Mild-v0: *pendulum_shift
 sb3_core/PendulumNoVel-Shift-Severe-v0: *pendulum_shift
