@@ -30,6 +30,13 @@ each bin of STEPS env steps, one column per run (a dash where a run has no episo
         benchmarks/results/metaworld_gate_faucet_every_3 --tasks faucet-open-v3 --seeds 1 --curves 20000 \\
         --out /tmp/curves.md
 
+``--late-rise FRACTION`` writes, per method, how much its training curves still rise over their last FRACTION of
+env steps (``sb3_core.evidence.stats.late_rise``, the fitted line's rise, mean over seeds with a 95% t-interval)
+and the mean training return there: whether a budget is one where the methods have converged:
+
+    python benchmarks/sweep_summary.py benchmarks/results/fast_cartpole_tuned --late-rise 0.25 \\
+        --out benchmarks/results/fast_cartpole_tuned/late_rise.md
+
 ``--figures DIR`` also draws, per task, every method's training curves (mean over seeds with a 95% CI band,
 ``sb3_core.evidence.figures.learning_curves``) and the gate timeline of ``--timeline METHOD``'s lowest seed
 (``figures.gate_timeline``), as PNGs in DIR: the report's figures for a comparison across folders.
@@ -47,7 +54,7 @@ import numpy as np
 
 from sb3_core.common.risk import cvar
 from sb3_core.evidence.report import parse_source
-from sb3_core.evidence.stats import delta_cvar_interval
+from sb3_core.evidence.stats import delta_cvar_interval, late_rise, t_interval
 
 CVAR_ALPHA = 0.4
 
@@ -179,6 +186,42 @@ def curves(runs: list[dict[str, Any]], every: int) -> str:
     return "\n".join(lines)
 
 
+def rises(runs: list[dict[str, Any]], fraction: float, complete: bool = False) -> str:
+    """Per task and method, over seeds: the mean training return of the episodes in the curves' last ``fraction``
+    of env steps, and the rise of the fitted line there (``late_rise``) with its 95% t-interval; with
+    ``complete``, only the seeds every method has."""
+    methods = sorted({r["method"] for r in runs})
+    percent = f"{fraction:.0%}"
+    lines = [
+        f"| task | method | seeds | training return, last {percent} | rise over the last {percent} | 95% interval |",
+        "|---|---|---|---|---|---|",
+    ]
+    for task in sorted({r["task_name"] for r in runs}):
+        of_task = [r for r in runs if r["task_name"] == task]
+        seeds = shared_seeds(of_task, methods) if complete else {r["seed"] for r in of_task}
+        for method in methods:
+            group = sorted(
+                (r for r in of_task if r["method"] == method and r["seed"] in seeds), key=lambda r: r["seed"]
+            )
+            if not group:
+                continue
+            rise, level = [], []
+            for run in group:
+                steps, returns = np.asarray(run["curve"]["timesteps"]), np.asarray(run["curve"]["mean_return"])
+                try:
+                    rise.append(late_rise(steps, returns, fraction))
+                except ValueError as exc:
+                    raise SystemExit(f"{run['run_id']}: {exc}") from None
+                level.append(returns[steps > (1.0 - fraction) * steps.max()].mean())
+            low, high = t_interval(rise)
+            interval = f"[{low:+.0f}, {high:+.0f}]" if len(rise) > 1 else "-"  # one seed has no spread
+            lines.append(
+                f"| {task} | {method} | {', '.join(str(r['seed']) for r in group)} | {np.mean(level):.0f} | "
+                f"{np.mean(rise):+.0f} | {interval} |"
+            )
+    return "\n".join(lines) + "\n"
+
+
 def draw_figures(runs: list[dict[str, Any]], out_dir: str, timeline_method: str) -> list[str]:
     """Per task, the training curves of every method and the gate timeline of ``timeline_method``'s lowest seed,
     written to ``out_dir``: the paths written."""
@@ -224,14 +267,17 @@ def main() -> None:
     parser.add_argument("--preset", help="score runs on this evaluation preset (default: each run's primary one)")
     parser.add_argument("--against", metavar="METHOD", help="add each method's differences to this method's")
     parser.add_argument("--curves", type=int, metavar="STEPS", help="write the training curves in bins of STEPS")
+    parser.add_argument("--late-rise", type=float, metavar="FRACTION", help="the curves' rise over their last FRACTION")
     parser.add_argument("--out", help="where to write the table (default: the one folder's summary.md)")
     parser.add_argument("--figures", metavar="DIR", help="also draw training curves and a gate timeline per task")
     parser.add_argument("--timeline", default="core", metavar="METHOD", help="whose gate --figures draws (core)")
     args = parser.parse_args()
-    if args.out is None and (len(args.folders) > 1 or args.curves is not None):
-        parser.error("several folders, and --curves, need --out")
-    if args.against is not None and args.curves is not None:
-        parser.error("--against compares final scores; it does not apply to --curves")
+    if args.out is None and (len(args.folders) > 1 or args.curves is not None or args.late_rise is not None):
+        parser.error("several folders, --curves and --late-rise need --out")
+    if args.curves is not None and args.late_rise is not None:
+        parser.error("--curves and --late-rise write different tables; give one")
+    if args.against is not None and (args.curves is not None or args.late_rise is not None):
+        parser.error("--against compares final scores; it does not apply to --curves or --late-rise")
     runs = [
         run
         for source in args.folders
@@ -240,7 +286,12 @@ def main() -> None:
     ]
     if args.held_out is not None or args.preset is not None:
         runs = [rescored(run, args.held_out, args.preset) for run in runs]
-    table = curves(runs, args.curves) if args.curves is not None else summary(runs, complete=args.complete)
+    if args.curves is not None:
+        table = curves(runs, args.curves)
+    elif args.late_rise is not None:
+        table = rises(runs, args.late_rise, complete=args.complete)
+    else:
+        table = summary(runs, complete=args.complete)
     if args.against is not None:
         table += "\n" + against(runs, args.against, complete=args.complete)
     print(table)

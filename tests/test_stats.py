@@ -84,6 +84,7 @@ from sb3_core.evidence.stats import (  # noqa: E402
     delta_j_lambda,
     interaction_residual,
     iqm,
+    late_rise,
     minmax_normalize,
     performance_profile,
     rliable_compat,
@@ -219,3 +220,18 @@ def test_interaction_residual_by_hand() -> None:
     assert res.p_value == paired_permutation_test([0.0, 2.0, 4.0], [0.0, 0.0, 0.0])
     with pytest.raises(ValueError):
         interaction_residual(full, ng, nh, [1.0])
+
+
+def test_late_rise_is_the_fitted_slope_over_the_window_times_its_span() -> None:
+    steps = [1, 2, 3, 4, 5, 6, 7, 8]
+    # window t > (1 - 0.5) * 8 = 4: returns 10, 12, 14, 16 on t = 5..8, slope 2, span 4
+    assert late_rise(steps, [9, 9, 9, 9, 10, 12, 14, 16], fraction=0.5) == pytest.approx(8.0)
+    # window t > 5.6: (6, 1), (7, 3), (8, 2); slope cov / var = 1 / 2, span 0.3 * 8 = 2.4
+    assert late_rise(steps, [0, 0, 0, 0, 0, 1, 3, 2], fraction=0.3) == pytest.approx(1.2)
+    assert late_rise(steps, [5.0] * 8) == pytest.approx(0.0, abs=1e-12)
+    with pytest.raises(ValueError, match="fraction"):
+        late_rise(steps, [5.0] * 8, fraction=0.0)
+    with pytest.raises(ValueError, match="differ in length"):
+        late_rise(steps, [5.0] * 7)
+    with pytest.raises(ValueError, match="fewer than two"):
+        late_rise(steps, [5.0] * 8, fraction=0.1)

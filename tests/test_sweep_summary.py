@@ -115,6 +115,31 @@ def test_against_with_curves_is_refused_with_a_clear_error(sweep_summary, tmp_pa
     assert "--against compares final scores" in capsys.readouterr().err
 
 
+def test_rises_give_each_methods_late_rise_and_level_over_seeds(sweep_summary):
+    # window t > 2 of 4: seed 0 (3, 2), (4, 4) and seed 1 (3, 6), (4, 8): both slope 2 over a span of 2
+    runs = [_run("core", 0, 0.0, [1, 2, 3, 4], [0.0, 0.0, 2.0, 4.0]), _run("core", 1, 0.0, [1, 2, 3, 4], [0, 0, 6, 8])]
+    runs.append(_run("ppo", 0, 0.0, [1, 2, 3, 4], [1.0, 1.0, 1.0, 1.0]))
+    header, _, core_row, ppo_row = sweep_summary.rises(runs, 0.5).splitlines()
+    assert header.startswith("| task | method | seeds | training return, last 50% | rise over the last 50% |")
+    # levels (2 + 4) / 2 and (6 + 8) / 2, mean 5; both rises 4, so the interval has no width
+    assert core_row == "| reach-v3 | core | 0, 1 | 5 | +4 | [+4, +4] |"
+    assert ppo_row.endswith("| reach-v3 | ppo | 0 | 1 | -0 | - |")  # a flat curve; one seed, no interval
+    # complete: only seed 0, which both methods have
+    assert sweep_summary.rises(runs, 0.5, complete=True).splitlines()[2].startswith("| reach-v3 | core | 0 | 3 |")
+    short = {**_run("core", 2, 0.0, [1, 2], [1.0, 2.0]), "run_id": "reach-v3__core__seed2"}
+    with pytest.raises(SystemExit, match="reach-v3__core__seed2: the last 10% of the curve has fewer than two"):
+        sweep_summary.rises([short], 0.1)
+
+
+def test_late_rise_with_curves_or_against_is_refused(sweep_summary, tmp_path, monkeypatch, capsys):
+    for extra, message in ((["--curves", "1000"], "give one"), (["--against", "core"], "--against compares")):
+        argv = ["sweep_summary.py", str(tmp_path), "--late-rise", "0.25", *extra, "--out", "x.md"]
+        monkeypatch.setattr("sys.argv", argv)
+        with pytest.raises(SystemExit):
+            sweep_summary.main()
+        assert message in capsys.readouterr().err
+
+
 def test_figures_draw_each_tasks_curves_and_the_lowest_seeds_gate_timeline(sweep_summary, tmp_path):
     (tmp_path / "runs").mkdir()
     for seed in (1, 0):

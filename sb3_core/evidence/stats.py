@@ -627,3 +627,26 @@ def interaction_residual(
     return InteractionResidual(
         per_seed=r, mean=float(r.mean()), p_value=paired_permutation_test(r, np.zeros_like(r)), n=int(r.size)
     )
+
+
+def late_rise(timesteps: ArrayLike, returns: ArrayLike, fraction: float = 0.25) -> float:
+    """How much a training curve still rises over its last ``fraction`` of env steps: the least-squares slope ``b``
+    of ``R_k ~ a + b * t_k``, fitted to the episodes that ended after ``(1 - fraction) * T``, times the span
+    ``fraction * T`` (``T``: the last episode's env step). Near 0 where the curve has flattened.
+
+    Raises:
+        ValueError: ``fraction`` outside ``(0, 1]``, arrays of different lengths, or fewer than two distinct env
+            steps in the window.
+    """
+    if not 0.0 < fraction <= 1.0:
+        raise ValueError(f"fraction must be in (0, 1], got {fraction!r}")
+    t = np.asarray(timesteps, dtype=np.float64).ravel()
+    r = np.asarray(returns, dtype=np.float64).ravel()
+    if t.shape != r.shape:
+        raise ValueError(f"timesteps and returns differ in length: {t.size} and {r.size}")
+    end = float(t.max()) if t.size else 0.0
+    window = t > (1.0 - fraction) * end
+    if np.unique(t[window]).size < 2:
+        raise ValueError(f"the last {fraction:.0%} of the curve has fewer than two distinct env steps")
+    slope = np.polyfit(t[window], r[window], 1)[0]
+    return float(slope * fraction * end)
