@@ -54,6 +54,8 @@ sweep fast_tuned fast_tuned
 audit gate_audit_pendulum_tuned --tasks sb3_core/PendulumNoVel-Shift-v0 --seeds 1 2 3 --budget 100000 \
     --hyperparams "$here/../hyperparams/tuned"
 sweep fast_lane_settings fast_lane_settings
+# CartPole's tuned suite at three times the budget, where its 100k suite's best curves still rise (late_rise.md)
+sweep fast_cartpole_tuned_300k fast_cartpole_tuned_300k
 
 # Each report with the gate audit of its settings (benchmarks/gate_audit.py): those run above, and the lanes' at
 # their hand-set settings (committed)
@@ -67,4 +69,5 @@ run "$python" -m sb3_core.evidence report "$results/fast_cartpole_tuned" \
 run "$python" -m sb3_core.evidence report "$results/fast_lane_settings" \
     --gate-audit "$results/gate_audit_pendulum_moderate_own_noise"
 run "$python" -m sb3_core.evidence report "$results/fast_cartpole_lane_settings" --gate-audit "$results/gate_audit_moderate"
+run "$python" -m sb3_core.evidence report "$results/fast_cartpole_tuned_300k"
 exit "$status"

@@ -45,11 +45,12 @@ def test_the_queue_runs_every_sweep_then_the_reports(tmp_path):
         "fast_cartpole_lane_settings.yml",
         "fast_tuned.yml",
         "fast_lane_settings.yml",
+        "fast_cartpole_tuned_300k.yml",  # the longer budget last
     ]
     assert all(Path(s).is_file() for s in sweeps)  # every spec the queue names exists
     assert f"--out {tmp_path}/results/fast_cartpole_tuned --workers 3" in calls[3]
     reports = [c for c in calls if c.split()[:3] == ["-m", "sb3_core.evidence", "report"]]
-    assert len(reports) == 5 and len(calls) == 14
+    assert len(reports) == 6 and len(calls) == 16
     assert f"--join {tmp_path}/results/metaworld_300k_horizon_200" in reports[0]
     # each gate audit runs after the sweep whose settings it audits, before the reports
     audit_runs = [c for c in calls if c.split()[0].endswith("gate_audit.py")]
@@ -66,7 +67,7 @@ def test_the_queue_runs_every_sweep_then_the_reports(tmp_path):
 
 def test_a_failed_sweep_lets_the_queue_go_on_and_exit_1(tmp_path):
     rc, calls = _queue(tmp_path, fail_on="fast_tuned.yml", fail_status=1)
-    assert rc == 1 and len(calls) == 14
+    assert rc == 1 and len(calls) == 16
 
 
 def test_a_sweep_stopped_by_a_signal_stops_the_queue(tmp_path):
