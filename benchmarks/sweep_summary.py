@@ -48,13 +48,14 @@ import argparse
 import glob
 import json
 import os
+from collections.abc import Iterator
 from typing import Any
 
 import numpy as np
 
 from sb3_core.common.risk import cvar
 from sb3_core.evidence.report import parse_source
-from sb3_core.evidence.stats import delta_cvar_interval, late_rise, t_interval
+from sb3_core.evidence.stats import delta_cvar_interval, late_rise, late_window, t_interval
 
 CVAR_ALPHA = 0.4
 
@@ -106,30 +107,37 @@ def shared_seeds(of_task: list[dict[str, Any]], methods: list[str]) -> set[int]:
     return {s for _, s in finished if all((m, s) in finished for m in methods)}
 
 
+def seed_groups(runs: list[dict[str, Any]], complete: bool = False) -> Iterator[tuple[str, str, list[dict[str, Any]]]]:
+    """Per task (sorted) and method (sorted), that method's runs ordered by seed; with ``complete``, per task only
+    the seeds every method has. Methods without a run there are skipped."""
+    methods = sorted({r["method"] for r in runs})
+    for task in sorted({r["task_name"] for r in runs}):
+        of_task = [r for r in runs if r["task_name"] == task]
+        seeds = shared_seeds(of_task, methods) if complete else {r["seed"] for r in of_task}
+        for method in methods:
+            group = sorted(
+                (r for r in of_task if r["method"] == method and r["seed"] in seeds), key=lambda r: r["seed"]
+            )
+            if group:
+                yield task, method, group
+
+
 def summary(runs: list[dict[str, Any]], complete: bool = False) -> str:
     """The table of ``runs``; with ``complete``, per task only the seeds that every method of the table has."""
-    methods = sorted({r["method"] for r in runs})
     lines = [
         "| task | method | seeds | return per seed | success per seed | mean return | worst seed | CVaR_40 | "
         "gate's share of steps |",
         "|---|---|---|---|---|---|---|---|---|",
     ]
-    for task in sorted({r["task_name"] for r in runs}):
-        of_task = [r for r in runs if r["task_name"] == task]
-        seeds = sorted(shared_seeds(of_task, methods) if complete else {r["seed"] for r in of_task})
-        for method in methods:
-            group = [r for r in of_task if r["method"] == method and r["seed"] in seeds]
-            group.sort(key=lambda r: r["seed"])
-            if not group:
-                continue
-            returns = np.array([r["mean_return"] for r in group])
-            success = ", ".join(f"{r['success_rate']:.1f}" for r in group)
-            share = np.mean([r["env_steps"]["gate"] / max(1, r["env_steps"]["total"]) for r in group])
-            lines.append(
-                f"| {task} | {method} | {', '.join(str(r['seed']) for r in group)} | "
-                f"{', '.join(f'{x:.0f}' for x in returns)} | {success} | {returns.mean():.0f} | {returns.min():.0f} | "
-                f"{cvar(returns, CVAR_ALPHA):.0f} | {share:.0%} |"
-            )
+    for task, method, group in seed_groups(runs, complete):
+        returns = np.array([r["mean_return"] for r in group])
+        success = ", ".join(f"{r['success_rate']:.1f}" for r in group)
+        share = np.mean([r["env_steps"]["gate"] / max(1, r["env_steps"]["total"]) for r in group])
+        lines.append(
+            f"| {task} | {method} | {', '.join(str(r['seed']) for r in group)} | "
+            f"{', '.join(f'{x:.0f}' for x in returns)} | {success} | {returns.mean():.0f} | {returns.min():.0f} | "
+            f"{cvar(returns, CVAR_ALPHA):.0f} | {share:.0%} |"
+        )
     return "\n".join(lines) + "\n"
 
 
@@ -190,35 +198,26 @@ def rises(runs: list[dict[str, Any]], fraction: float, complete: bool = False) -
     """Per task and method, over seeds: the mean training return of the episodes in the curves' last ``fraction``
     of env steps, and the rise of the fitted line there (``late_rise``) with its 95% t-interval; with
     ``complete``, only the seeds every method has."""
-    methods = sorted({r["method"] for r in runs})
     percent = f"{fraction:.0%}"
     lines = [
         f"| task | method | seeds | training return, last {percent} | rise over the last {percent} | 95% interval |",
         "|---|---|---|---|---|---|",
     ]
-    for task in sorted({r["task_name"] for r in runs}):
-        of_task = [r for r in runs if r["task_name"] == task]
-        seeds = shared_seeds(of_task, methods) if complete else {r["seed"] for r in of_task}
-        for method in methods:
-            group = sorted(
-                (r for r in of_task if r["method"] == method and r["seed"] in seeds), key=lambda r: r["seed"]
-            )
-            if not group:
-                continue
-            rise, level = [], []
-            for run in group:
-                steps, returns = np.asarray(run["curve"]["timesteps"]), np.asarray(run["curve"]["mean_return"])
-                try:
-                    rise.append(late_rise(steps, returns, fraction))
-                except ValueError as exc:
-                    raise SystemExit(f"{run['run_id']}: {exc}") from None
-                level.append(returns[steps > (1.0 - fraction) * steps.max()].mean())
-            low, high = t_interval(rise)
-            interval = f"[{low:+.0f}, {high:+.0f}]" if len(rise) > 1 else "-"  # one seed has no spread
-            lines.append(
-                f"| {task} | {method} | {', '.join(str(r['seed']) for r in group)} | {np.mean(level):.0f} | "
-                f"{np.mean(rise):+.0f} | {interval} |"
-            )
+    for task, method, group in seed_groups(runs, complete):
+        rise, level = [], []
+        for run in group:
+            steps, returns = np.asarray(run["curve"]["timesteps"]), np.asarray(run["curve"]["mean_return"])
+            try:
+                rise.append(late_rise(steps, returns, fraction))
+            except ValueError as exc:
+                raise SystemExit(f"{run['run_id']}: {exc}") from None
+            level.append(returns[late_window(steps, fraction)].mean())
+        low, high = t_interval(rise)
+        interval = f"[{low:+.0f}, {high:+.0f}]" if len(rise) > 1 else "-"  # one seed has no spread
+        lines.append(
+            f"| {task} | {method} | {', '.join(str(r['seed']) for r in group)} | {np.mean(level):.0f} | "
+            f"{np.mean(rise):+.0f} | {interval} |"
+        )
     return "\n".join(lines) + "\n"
 
 

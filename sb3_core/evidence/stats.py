@@ -629,24 +629,35 @@ def interaction_residual(
     )
 
 
+def late_window(timesteps: ArrayLike, fraction: float) -> np.ndarray:
+    """Mask of a training curve's episodes in its last ``fraction`` of env steps: ``t_k > (1 - fraction) * T``,
+    ``T`` the last episode's env step.
+
+    Raises:
+        ValueError: ``fraction`` outside ``(0, 1]``.
+    """
+    if not 0.0 < fraction <= 1.0:
+        raise ValueError(f"fraction must be in (0, 1], got {fraction!r}")
+    t = np.asarray(timesteps, dtype=np.float64).ravel()
+    end = float(t.max()) if t.size else 0.0
+    return t > (1.0 - fraction) * end
+
+
 def late_rise(timesteps: ArrayLike, returns: ArrayLike, fraction: float = 0.25) -> float:
     """How much a training curve still rises over its last ``fraction`` of env steps: the least-squares slope ``b``
-    of ``R_k ~ a + b * t_k``, fitted to the episodes that ended after ``(1 - fraction) * T``, times the span
-    ``fraction * T`` (``T``: the last episode's env step). Near 0 where the curve has flattened.
+    of ``R_k ~ a + b * t_k``, fitted to the episodes of :func:`late_window`, times the span ``fraction * T``
+    (``T``: the last episode's env step). Near 0 where the curve has flattened.
 
     Raises:
         ValueError: ``fraction`` outside ``(0, 1]``, arrays of different lengths, or fewer than two distinct env
             steps in the window.
     """
-    if not 0.0 < fraction <= 1.0:
-        raise ValueError(f"fraction must be in (0, 1], got {fraction!r}")
     t = np.asarray(timesteps, dtype=np.float64).ravel()
     r = np.asarray(returns, dtype=np.float64).ravel()
+    window = late_window(t, fraction)
     if t.shape != r.shape:
         raise ValueError(f"timesteps and returns differ in length: {t.size} and {r.size}")
-    end = float(t.max()) if t.size else 0.0
-    window = t > (1.0 - fraction) * end
     if np.unique(t[window]).size < 2:
         raise ValueError(f"the last {fraction:.0%} of the curve has fewer than two distinct env steps")
     slope = np.polyfit(t[window], r[window], 1)[0]
-    return float(slope * fraction * end)
+    return float(slope * fraction * t.max())
