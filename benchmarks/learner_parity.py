@@ -348,7 +348,7 @@ def summary(records: list[dict[str, Any]], methods: list[str], baseline: str | N
         groups.setdefault((r["lane"], r["variant"]), {}).setdefault(r["method"], []).append(r)
     for (lane, variant), by_method in sorted(groups.items()):
         reference = by_method.get("recurrent_ppo")
-        ref_mean = float(np.mean([r["mean_return"] for r in reference])) if reference else float("nan")
+        ref_mean = float(np.mean([r["mean_return"] for r in reference])) if reference else None
         base = {r["seed"]: r["mean_return"] for r in by_method.get(baseline, [])} if baseline else {}
         for method in methods:
             runs = sorted(by_method.get(method, []), key=lambda r: r["seed"])
@@ -358,7 +358,7 @@ def summary(records: list[dict[str, Any]], methods: list[str], baseline: str | N
             speed = float(np.mean([r["steps_per_second"] for r in runs]))
             # Returns can be negative (pendulum): the ratio is "how far from RecurrentPPO", signed
             # Blank where the folder holds no RecurrentPPO run to compare with
-            rel = f"{(means.mean() - ref_mean) / abs(ref_mean):+.1%}" if np.isfinite(ref_mean) and ref_mean else ""
+            rel = f"{(means.mean() - ref_mean) / abs(ref_mean):+.1%}" if ref_mean else ""
             gates = [r["gate"] for r in runs if r.get("gate")]
             gate = (
                 f"promotes {np.mean([g['promotion_rate'] for g in gates]):.0%} of "
