@@ -85,6 +85,7 @@ from sb3_core.evidence.stats import (  # noqa: E402
     interaction_residual,
     iqm,
     late_rise,
+    late_window,
     minmax_normalize,
     performance_profile,
     rliable_compat,
@@ -235,3 +236,11 @@ def test_late_rise_is_the_fitted_slope_over_the_window_times_its_span() -> None:
         late_rise(steps, [5.0] * 7)
     with pytest.raises(ValueError, match="fewer than two"):
         late_rise(steps, [5.0] * 8, fraction=0.1)
+
+
+def test_late_window_keeps_the_episodes_after_one_minus_fraction_of_the_last_step() -> None:
+    # T = 8: fraction 0.25 keeps t > 6, fraction 1 keeps every t > 0
+    assert late_window([2, 4, 6, 7, 8], 0.25).tolist() == [False, False, False, True, True]
+    assert late_window([2, 4, 6, 7, 8], 1.0).all()
+    with pytest.raises(ValueError, match="fraction"):
+        late_window([1, 2], 1.5)
