@@ -231,6 +231,10 @@ def audit_one(
             "eq10_envelope": envelope,
             "incumbent_return": float(np.mean(inc.returns)),
             "candidate_return": float(np.mean(cand.returns)),
+            # What the deployed rule saw of each side on its n pairs: beside the fresh seeds' returns above, how far
+            # the incumbent's record (replayed pairs keep it while theta_k stays) is from theta_k's reference
+            "deployed_incumbent_return": record.get("incumbent_mean_return"),
+            "deployed_candidate_return": record.get("candidate_mean_return"),
         }
         if deterministic_reference:
             inc_mode, cand_mode = matched_evaluate(
