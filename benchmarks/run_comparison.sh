@@ -56,6 +56,9 @@ audit gate_audit_pendulum_tuned --tasks sb3_core/PendulumNoVel-Shift-v0 --seeds 
 sweep fast_lane_settings fast_lane_settings
 # CartPole's tuned suite at three times the budget, where its 100k suite's best curves still rise (late_rise.md)
 sweep fast_cartpole_tuned_300k fast_cartpole_tuned_300k
+# Its late decisions, where the gate rolls back half of them: seed 1, CORE's worst, every decision after 200k
+audit gate_audit_cartpole_tuned_300k --tasks sb3_core/CartPoleNoVel-Shift-v0 --seeds 1 --budget 300000 \
+    --from-step 200000 --max-decisions 16 --hyperparams "$here/../hyperparams/tuned"
 
 # Each report with the gate audit of its settings (benchmarks/gate_audit.py): those run above, and the lanes' at
 # their hand-set settings (committed)
@@ -69,5 +72,6 @@ run "$python" -m sb3_core.evidence report "$results/fast_cartpole_tuned" \
 run "$python" -m sb3_core.evidence report "$results/fast_lane_settings" \
     --gate-audit "$results/gate_audit_pendulum_moderate_own_noise"
 run "$python" -m sb3_core.evidence report "$results/fast_cartpole_lane_settings" --gate-audit "$results/gate_audit_moderate"
-run "$python" -m sb3_core.evidence report "$results/fast_cartpole_tuned_300k"
+run "$python" -m sb3_core.evidence report "$results/fast_cartpole_tuned_300k" \
+    --gate-audit "$results/gate_audit_cartpole_tuned_300k"
 exit "$status"

@@ -50,24 +50,24 @@ def test_the_queue_runs_every_sweep_then_the_reports(tmp_path):
     assert all(Path(s).is_file() for s in sweeps)  # every spec the queue names exists
     assert f"--out {tmp_path}/results/fast_cartpole_tuned --workers 3" in calls[3]
     reports = [c for c in calls if c.split()[:3] == ["-m", "sb3_core.evidence", "report"]]
-    assert len(reports) == 6 and len(calls) == 16
+    assert len(reports) == 6 and len(calls) == 17
     assert f"--join {tmp_path}/results/metaworld_300k_horizon_200" in reports[0]
     # each gate audit runs after the sweep whose settings it audits, before the reports
     audit_runs = [c for c in calls if c.split()[0].endswith("gate_audit.py")]
-    assert [calls.index(c) for c in audit_runs] == [2, 4, 7]
+    assert [calls.index(c) for c in audit_runs] == [2, 4, 7, 10]
     assert all(Path(c.split()[0]).is_file() and "--tasks" in c for c in audit_runs)
     assert all("--hyperparams" in c and Path(c.split("--hyperparams ")[1].split()[0]).is_dir() for c in audit_runs[1:])
     audited = {c.split("--out ")[1].split()[0] for c in audit_runs}
     # every audit a report names is one the queue ran, or a committed folder with a summary
     audits = [c.split("--gate-audit ")[1].split()[0] for c in reports if "--gate-audit" in c]
     results = Path(__file__).resolve().parents[1] / "benchmarks" / "results"
-    assert len(audits) == 5 and set(audits) >= audited
+    assert len(audits) == 6 and set(audits) >= audited
     assert all((results / Path(a).name / "summary.md").is_file() for a in set(audits) - audited)
 
 
 def test_a_failed_sweep_lets_the_queue_go_on_and_exit_1(tmp_path):
     rc, calls = _queue(tmp_path, fail_on="fast_tuned.yml", fail_status=1)
-    assert rc == 1 and len(calls) == 16
+    assert rc == 1 and len(calls) == 17
 
 
 def test_a_sweep_stopped_by_a_signal_stops_the_queue(tmp_path):
