@@ -264,6 +264,11 @@ def audit_one(
     return summary
 
 
+def lane_decisions(summaries: list[dict[str, Any]], target: str) -> list[dict[str, Any]]:
+    """Every judged decision of ``target``'s runs (one summary per lane and seed)."""
+    return [d for s in summaries if s["lane"] == target for d in s["decisions"]]
+
+
 def _truth(decision: dict[str, Any], reference: str) -> str:
     return decision["truth"] if reference == "stochastic" else decision[reference]["truth"]
 
@@ -287,6 +292,25 @@ def rates(decisions: list[dict[str, Any]], reference: str = "stochastic") -> dic
         ),
         "promoted_and_worse": len(promoted_worse),
         "promotions": sum(d["decision"] == "promote" for d in decisions),
+    }
+
+
+#: The returns :func:`record_against_reference` averages: each side on the deployed pairs and on the fresh seeds.
+RETURN_KEYS = ("deployed_incumbent_return", "incumbent_return", "deployed_candidate_return", "candidate_return")
+
+
+def record_against_reference(decisions: list[dict[str, Any]]) -> dict[str, float] | None:
+    """Mean return of each side as the deployed rule saw it (its n pairs) and on the fresh seeds, over the decisions
+    that kept both (judged after the audit began to keep the deployed side); None when there is none.
+
+    Replayed pairs judge every candidate against theta_k's record until one is promoted: a record far above
+    theta_k's reference is the luck that the decisions of a rollback streak share."""
+    kept = [d for d in decisions if d.get("deployed_incumbent_return") is not None]
+    if not kept:
+        return None
+    return {
+        "decisions": len(kept),
+        **{key: float(np.mean([d[key] for d in kept])) for key in RETURN_KEYS},
     }
 
 
@@ -352,8 +376,7 @@ def main() -> None:
     ]
     references = REFERENCES if args.deterministic_reference else REFERENCES[:1]
     for target, reference in ((t, r) for t in targets for r in references):
-        decisions = [d for s in summaries if s["lane"] == target for d in s["decisions"]]
-        r = rates(decisions, reference)
+        r = rates(lane_decisions(summaries, target), reference)
         split, truth = r["split"], r["truth"]
         name = target if target in LANES else task_name(target)
         label = name if reference == "stochastic" else f"{name} (deterministic reference)"
@@ -363,6 +386,21 @@ def main() -> None:
             f"({r['promoted_and_worse']} of {truth['worse']}) | {r['eq10_envelope_mean']:.2f} | "
             f"{r['false_reject_rate']:.2f} |"
         )
+    returns = [(t, record_against_reference(lane_decisions(summaries, t))) for t in targets]
+    if any(r is not None for _, r in returns):
+        lines += [
+            "",
+            "Mean return of each side, on the decisions' own pairs (as the rule saw it) and on the fresh seeds:",
+            "",
+            "| lane | decisions | theta_k: pairs / fresh seeds | candidate: pairs / fresh seeds |",
+            "|---|---|---|---|",
+        ]
+        for target, r in returns:
+            if r is not None:
+                name = target if target in LANES else task_name(target)
+                incumbent = f"{r['deployed_incumbent_return']:.1f} / {r['incumbent_return']:.1f}"
+                candidate = f"{r['deployed_candidate_return']:.1f} / {r['candidate_return']:.1f}"
+                lines.append(f"| {name} | {r['decisions']} | {incumbent} | {candidate} |")
     text = "\n".join(lines) + "\n"
     print(text)
     with open(os.path.join(args.out, "summary.md"), "w") as fh:

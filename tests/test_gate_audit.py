@@ -138,3 +138,30 @@ def test_a_killed_audit_resumes_and_loses_nothing(audit, monkeypatch, tmp_path) 
     # Continuing from the checkpoint and the kept decisions gives the uninterrupted audit, number for number
     assert resumed == whole
     assert not work.exists()
+
+
+def test_record_against_reference_averages_each_side_where_the_deployed_side_was_kept(audit) -> None:
+    decisions = [
+        {
+            "deployed_incumbent_return": 440.0,
+            "incumbent_return": 280.0,
+            "deployed_candidate_return": 330.0,
+            "candidate_return": 270.0,
+        },
+        {
+            "deployed_incumbent_return": 440.0,
+            "incumbent_return": 300.0,
+            "deployed_candidate_return": 350.0,
+            "candidate_return": 310.0,
+        },
+        {"incumbent_return": 1.0, "candidate_return": 2.0},  # judged before the audit kept the deployed side
+    ]
+    # theta_k: (440 + 440) / 2 on its record, (280 + 300) / 2 = 290 fresh; candidate 340 and 290
+    assert audit.record_against_reference(decisions) == {
+        "decisions": 2,
+        "deployed_incumbent_return": 440.0,
+        "incumbent_return": 290.0,
+        "deployed_candidate_return": 340.0,
+        "candidate_return": 290.0,
+    }
+    assert audit.record_against_reference(decisions[2:]) is None
