@@ -4,9 +4,10 @@ of the env steps.
 
     python benchmarks/sweep_summary.py benchmarks/results/metaworld_gate_reach
 
-Several folders join into one table; ``FOLDER:OLD=NEW`` renames a method of that folder, so that a sweep of one
-variant sits beside the sweep it is compared with. ``--complete`` keeps, per task, only the seeds every method of
-the table has finished (a comparison on the same seeds), and the table is written to ``--out``:
+Several folders join into one table; ``FOLDER:OLD=NEW`` renames a method of that folder (several:
+``FOLDER:OLD=NEW,OLD=NEW``), so that a sweep of one variant sits beside the sweep it is compared with.
+``--complete`` keeps, per task, only the seeds every method of the table has finished (a comparison on the same
+seeds), and the table is written to ``--out``:
 
     python benchmarks/sweep_summary.py benchmarks/results/metaworld_gate \\
         benchmarks/results/metaworld_gate_replay:core=core_replayed_pairs --complete \\
@@ -61,10 +62,10 @@ CVAR_ALPHA = 0.4
 
 
 def load_runs(source: str) -> list[dict[str, Any]]:
-    """The finished runs of a results folder, ``FOLDER`` or ``FOLDER:OLD=NEW`` (method OLD renamed NEW), parsed as
-    the evidence report parses its sources (``sb3_core.evidence.report.parse_source``)."""
+    """The finished runs of a results folder, ``FOLDER`` or ``FOLDER:OLD=NEW[,OLD=NEW...]`` (method OLD renamed
+    NEW), parsed as the evidence report parses its sources (``sb3_core.evidence.report.parse_source``)."""
     try:
-        folder, old, new = parse_source(source)
+        folder, renames = parse_source(source)
     except ValueError as exc:
         raise SystemExit(str(exc)) from None
     runs = []
@@ -73,8 +74,7 @@ def load_runs(source: str) -> list[dict[str, Any]]:
             run = json.load(fh)
         if run.get("status") != "ok":
             continue
-        if old is not None and run["method"] == old:
-            run["method"] = new
+        run["method"] = renames.get(run["method"], run["method"])
         run["results_dir"] = str(folder)  # where its gate log's relative path starts
         runs.append(run)
     return runs

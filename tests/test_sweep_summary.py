@@ -156,3 +156,16 @@ def test_figures_draw_each_tasks_curves_and_the_lowest_seeds_gate_timeline(sweep
     assert [p.rsplit("/", 1)[1] for p in sweep_summary.draw_figures(runs, str(tmp_path / "f2"), "block")] == [
         "curves_reach-v3.png"
     ]
+
+
+def test_a_folder_renames_several_methods_and_refuses_a_bad_rename(sweep_summary, tmp_path):
+    (tmp_path / "runs").mkdir()
+    for method in ("core_no_gate", "ppo_cvar", "trpo_u"):
+        record = _run(method, 0, 10.0, [1], [1.0])
+        (tmp_path / "runs" / f"reach-v3__{method}__seed0.json").write_text(json.dumps(record))
+    runs = sweep_summary.load_runs(f"{tmp_path}:core_no_gate=no_gate_lin,ppo_cvar=ppo_cvar_lin")
+    assert sorted(r["method"] for r in runs) == ["no_gate_lin", "ppo_cvar_lin", "trpo_u"]
+    with pytest.raises(SystemExit, match="renamed twice"):
+        sweep_summary.load_runs(f"{tmp_path}:ppo_cvar=a,ppo_cvar=b")
+    with pytest.raises(SystemExit, match="FOLDER:OLD=NEW"):
+        sweep_summary.load_runs(f"{tmp_path}:ppo_cvar=a,")

@@ -11,8 +11,8 @@ budget-parity audit, the calibration of c_u and c_0 per task, the gate audit (``
 runs, and the versions and configuration of the runs.
 
 ``--join FOLDER ...`` adds the runs of other results folders, for methods that ran in sweeps of their own, and
-``FOLDER:OLD=NEW`` reads a folder's method OLD as NEW; ``--methods`` keeps only the methods named (after the
-renames). A (task, method, seed) found in two folders is an error.
+``FOLDER:OLD=NEW`` reads a folder's method OLD as NEW (several: ``FOLDER:OLD=NEW,OLD=NEW``); ``--methods`` keeps
+only the methods named (after the renames). A (task, method, seed) found in two folders is an error.
 
 A per-seed score is one run's ``mean_return`` (metric ``"return"``) or ``success_rate`` (``"success"``): the
 mean over the held-out evaluation episodes of the primary shift preset. Runs are paired across methods by
@@ -259,24 +259,33 @@ def _scenario(task: _Task, metric: str) -> tuple[dict[str, dict[str, float]], li
     return matrix, known + [p for p in order if p not in known]
 
 
-def parse_source(source: str | os.PathLike[str]) -> tuple[Path, str | None, str | None]:
-    """``FOLDER`` or ``FOLDER:OLD=NEW`` (method OLD of that folder read as NEW): ``(folder, old, new)``."""
+def parse_source(source: str | os.PathLike[str]) -> tuple[Path, dict[str, str]]:
+    """``FOLDER``, or ``FOLDER:OLD=NEW[,OLD=NEW...]`` (method OLD of that folder read as NEW): ``(folder, renames)``.
+
+    Raises:
+        ValueError: a rename without both names, or one method renamed twice.
+    """
     text = os.fspath(source)
-    folder, sep, rename = text.partition(":")
+    folder, sep, spec = text.partition(":")
+    renames: dict[str, str] = {}
     if not sep:
-        return Path(folder), None, None
-    old, _, new = rename.partition("=")
-    if not (old and new):
-        raise ValueError(f"{text!r}: a renamed source is FOLDER:OLD=NEW")
-    return Path(folder), old, new
+        return Path(folder), renames
+    for rename in spec.split(","):
+        old, _, new = rename.partition("=")
+        if not (old and new):
+            raise ValueError(f"{text!r}: a renamed source is FOLDER:OLD=NEW (several: FOLDER:OLD=NEW,OLD=NEW)")
+        if old in renames:
+            raise ValueError(f"{text!r}: {old!r} is renamed twice")
+        renames[old] = new
+    return Path(folder), renames
 
 
 def load_sources(sources: Sequence[str | os.PathLike[str]], methods: Sequence[str] | None = None) -> RunSet:
     """The runs of several results folders as one set, for a comparison whose methods ran in separate sweeps.
 
-    Each source is ``FOLDER`` or ``FOLDER:OLD=NEW``; ``methods`` (after the renames) keeps only those methods. The
-    first folder is the set's own (its spec and the report's default output); each run remembers the folder it
-    came from, where its gate log lies.
+    Each source is ``FOLDER`` or ``FOLDER:OLD=NEW[,OLD=NEW...]``; ``methods`` (after the renames) keeps only those
+    methods. The first folder is the set's own (its spec and the report's default output); each run remembers the
+    folder it came from, where its gate log lies.
 
     Raises:
         FileNotFoundError: a folder has no ``runs/``.
@@ -288,11 +297,10 @@ def load_sources(sources: Sequence[str | os.PathLike[str]], methods: Sequence[st
     merged: RunSet | None = None
     origin: dict[tuple[str, str, int], Path] = {}
     for source in sources:
-        folder, old, new = parse_source(source)
+        folder, renames = parse_source(source)
         runset = load_runs(folder)
         for run in [*runset.ok, *runset.failed]:
-            if old is not None and run["method"] == old:
-                run["method"] = new
+            run["method"] = renames.get(run["method"], run["method"])
             run["results_dir"] = str(folder)
         ok = [run for run in runset.ok if keep is None or run["method"] in keep]
         failed = [run for run in runset.failed if keep is None or run["method"] in keep]
