@@ -387,7 +387,7 @@ def main() -> None:
             f"{r['false_reject_rate']:.2f} |"
         )
     returns = [(t, record_against_reference(lane_decisions(summaries, t))) for t in targets]
-    if any(r is not None for _, r in returns):
+    if any(sides is not None for _, sides in returns):
         lines += [
             "",
             "Mean return of each side, on the decisions' own pairs (as the rule saw it) and on the fresh seeds:",
@@ -395,12 +395,12 @@ def main() -> None:
             "| lane | decisions | theta_k: pairs / fresh seeds | candidate: pairs / fresh seeds |",
             "|---|---|---|---|",
         ]
-        for target, r in returns:
-            if r is not None:
+        for target, sides in returns:
+            if sides is not None:
                 name = target if target in LANES else task_name(target)
-                incumbent = f"{r['deployed_incumbent_return']:.1f} / {r['incumbent_return']:.1f}"
-                candidate = f"{r['deployed_candidate_return']:.1f} / {r['candidate_return']:.1f}"
-                lines.append(f"| {name} | {r['decisions']} | {incumbent} | {candidate} |")
+                incumbent = f"{sides['deployed_incumbent_return']:.1f} / {sides['incumbent_return']:.1f}"
+                candidate = f"{sides['deployed_candidate_return']:.1f} / {sides['candidate_return']:.1f}"
+                lines.append(f"| {name} | {sides['decisions']:.0f} | {incumbent} | {candidate} |")
     text = "\n".join(lines) + "\n"
     print(text)
     with open(os.path.join(args.out, "summary.md"), "w") as fh:
