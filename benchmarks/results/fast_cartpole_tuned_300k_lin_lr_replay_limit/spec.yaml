@@ -1,0 +1,26 @@
+suite: fast-cartpole
+methods:
+- core
+seeds:
+- 0
+- 1
+- 2
+- 3
+- 4
+budget: 300000
+tasks:
+- sb3_core/CartPoleNoVel-Shift-v0
+presets:
+- nominal
+- mild
+- moderate
+- severe
+- co-shift
+eval_seeds: 20
+hyperparams: hyperparams/tuned
+overrides:
+  core:
+    learning_rate: lin_0.0009664263542176251
+    gate_replay_limit: 1
+checkpoint_every: 10
+name: fast-cartpole-tuned-300k-lin-lr-replay-limit
