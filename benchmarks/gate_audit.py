@@ -264,11 +264,6 @@ def audit_one(
     return summary
 
 
-def lane_decisions(summaries: list[dict[str, Any]], target: str) -> list[dict[str, Any]]:
-    """Every judged decision of ``target``'s runs (one summary per lane and seed)."""
-    return [d for s in summaries if s["lane"] == target for d in s["decisions"]]
-
-
 def _truth(decision: dict[str, Any], reference: str) -> str:
     return decision["truth"] if reference == "stochastic" else decision[reference]["truth"]
 
@@ -375,8 +370,10 @@ def main() -> None:
         "|---|---|---|---|---|---|---|",
     ]
     references = REFERENCES if args.deterministic_reference else REFERENCES[:1]
+    # Every judged decision of each lane's runs (one summary per lane and seed), gathered once for both tables
+    decisions_of = {t: [d for s in summaries if s["lane"] == t for d in s["decisions"]] for t in targets}
     for target, reference in ((t, r) for t in targets for r in references):
-        r = rates(lane_decisions(summaries, target), reference)
+        r = rates(decisions_of[target], reference)
         split, truth = r["split"], r["truth"]
         name = target if target in LANES else task_name(target)
         label = name if reference == "stochastic" else f"{name} (deterministic reference)"
@@ -386,7 +383,7 @@ def main() -> None:
             f"({r['promoted_and_worse']} of {truth['worse']}) | {r['eq10_envelope_mean']:.2f} | "
             f"{r['false_reject_rate']:.2f} |"
         )
-    returns = [(t, record_against_reference(lane_decisions(summaries, t))) for t in targets]
+    returns = [(t, record_against_reference(decisions_of[t])) for t in targets]
     if any(sides is not None for _, sides in returns):
         lines += [
             "",
