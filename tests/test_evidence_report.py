@@ -311,3 +311,22 @@ def test_joined_folders_rename_filter_and_read_each_gate_log_from_its_folder(
     assert "rename one (FOLDER:OLD=NEW)" in capsys.readouterr().err
     with pytest.raises(ValueError, match="FOLDER:OLD=NEW"):
         load_sources([f"{old}:core"])
+
+
+def test_seeds_restrict_the_report_and_an_unknown_seed_is_an_error(
+    results: Path, tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    # CORE on task A at seeds 0-2: (-100, -110, -120), mean -110, worst -120, CVaR_40 = mean of the 2 lowest -115;
+    # CORE - PPO: d = (50, 30, 40), all positive, exact p = 2/8
+    runset = load_sources([results], methods=["core", "ppo"], seeds=[0, 1, 2])
+    assert {int(r["seed"]) for r in runset.ok} == {0, 1, 2} and runset.seeds == [0, 1, 2]
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        md = write_report(results, tmp_path / "out", reps=200, methods=["core", "ppo"], seeds=[2, 0, 1]).read_text()
+    assert "| CORE | 3 | -110.0 | -120.0 | -115.0 |" in md and "Only seeds 0, 1, 2." in md
+    assert "| CORE - PPO | 3 | +40.0 | +40.0 | +40.0 | +78.0 | 0.2500 |" in md
+
+    with pytest.raises(ValueError, match=r"no run has seed\(s\) \[7\]"):
+        load_sources([results], seeds=[0, 7])
+    assert main([str(results), "--seeds", "0", "7", "--out", str(tmp_path / "x")]) == 2
+    assert "no run has seed(s) [7]" in capsys.readouterr().err

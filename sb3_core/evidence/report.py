@@ -75,6 +75,7 @@ class RunSet:
         unreadable: ``(path, reason)`` of files that are not valid run JSON.
         spec_text: ``spec.yaml`` verbatim, if present.
         joined: the sources read beside ``results_dir`` (``load_sources``), as given.
+        seeds: the seeds the runs were restricted to (``load_sources``), None when every seed is read.
     """
 
     results_dir: Path
@@ -83,6 +84,7 @@ class RunSet:
     unreadable: list[tuple[str, str]] = field(default_factory=list)
     spec_text: str | None = None
     joined: list[str] = field(default_factory=list)
+    seeds: list[int] | None = None
 
 
 def load_runs(results_dir: str | os.PathLike[str]) -> RunSet:
@@ -280,20 +282,27 @@ def parse_source(source: str | os.PathLike[str]) -> tuple[Path, dict[str, str]]:
     return Path(folder), renames
 
 
-def load_sources(sources: Sequence[str | os.PathLike[str]], methods: Sequence[str] | None = None) -> RunSet:
+def load_sources(
+    sources: Sequence[str | os.PathLike[str]],
+    methods: Sequence[str] | None = None,
+    seeds: Sequence[int] | None = None,
+) -> RunSet:
     """The runs of several results folders as one set, for a comparison whose methods ran in separate sweeps.
 
     Each source is ``FOLDER`` or ``FOLDER:OLD=NEW[,OLD=NEW...]``; ``methods`` (after the renames) keeps only those
-    methods. The first folder is the set's own (its spec and the report's default output); each run remembers the
-    folder it came from, where its gate log lies.
+    methods, ``seeds`` only those seeds (a suite still under way, read at the seeds every method has finished).
+    The first folder is the set's own (its spec and the report's default output); each run remembers the folder
+    it came from, where its gate log lies.
 
     Raises:
         FileNotFoundError: a folder has no ``runs/``.
-        ValueError: a bad rename, or the same (task, method, seed) in two folders (rename one or filter it out).
+        ValueError: a bad rename, the same (task, method, seed) in two folders (rename one or filter it out), or
+            a seed of ``seeds`` that no kept run has.
     """
     if not sources:
         raise ValueError("no results folder given")
     keep = set(methods) if methods is not None else None
+    keep_seeds = {int(seed) for seed in seeds} if seeds is not None else None
     merged: RunSet | None = None
     origin: dict[tuple[str, str, int], Path] = {}
     for source in sources:
@@ -302,8 +311,8 @@ def load_sources(sources: Sequence[str | os.PathLike[str]], methods: Sequence[st
         for run in [*runset.ok, *runset.failed]:
             run["method"] = renames.get(run["method"], run["method"])
             run["results_dir"] = str(folder)
-        ok = [run for run in runset.ok if keep is None or run["method"] in keep]
-        failed = [run for run in runset.failed if keep is None or run["method"] in keep]
+        ok = [run for run in runset.ok if _kept(run, keep, keep_seeds)]
+        failed = [run for run in runset.failed if _kept(run, keep, keep_seeds)]
         for run in ok:
             key = (str(run["task"]), str(run["method"]), int(run["seed"]))
             if key in origin:
@@ -321,8 +330,18 @@ def load_sources(sources: Sequence[str | os.PathLike[str]], methods: Sequence[st
             merged.unreadable += runset.unreadable
             merged.joined.append(os.fspath(source))
     assert merged is not None
+    if keep_seeds is not None:
+        missing = sorted(keep_seeds - {int(run["seed"]) for run in [*merged.ok, *merged.failed]})
+        if missing:
+            raise ValueError(f"no run has seed(s) {missing}")
+        merged.seeds = sorted(keep_seeds)
     merged.ok.sort(key=lambda r: (str(r["task"]), str(r["method"]), int(r["seed"])))
     return merged
+
+
+def _kept(run: Mapping[str, Any], methods: set[str] | None, seeds: set[int] | None) -> bool:
+    """Whether ``run`` passes the method and seed filters of ``load_sources`` (None: no filter)."""
+    return (methods is None or run["method"] in methods) and (seeds is None or int(run["seed"]) in seeds)
 
 
 def _gate_log_path(results_dir: Path, run: Mapping[str, Any]) -> Path | None:
@@ -361,7 +380,8 @@ def _header_lines(
     md += [
         f"- Results folder: `{root}`; {len(runset.ok)} ok runs, {len(runset.failed)} failed, "
         f"{len(runset.unreadable)} unreadable files; {len(tasks)} task(s)."
-        + (f" Joined: {', '.join(f'`{s}`' for s in runset.joined)}." if runset.joined else ""),
+        + (f" Joined: {', '.join(f'`{s}`' for s in runset.joined)}." if runset.joined else "")
+        + (f" Only seeds {', '.join(map(str, runset.seeds))}." if runset.seeds is not None else ""),
         f"- Per-seed score: the run's `{'mean_return' if metric == 'return' else 'success_rate'}` (mean over its "
         "held-out evaluation episodes under the primary shift preset). Higher is better.",
         "- Worst = the lowest seed; CVaR_40 = mean of the lowest ceil(0.4 n) seeds; CI95 = Student-t interval "
@@ -1138,6 +1158,7 @@ def write_report(
     gate_audit: str | os.PathLike[str] | None = None,
     join: Sequence[str | os.PathLike[str]] = (),
     methods: Sequence[str] | None = None,
+    seeds: Sequence[int] | None = None,
 ) -> Path:
     """Write ``<out_dir>/report.md`` and its PNG figures for the runs of ``results_dir``; return the path.
 
@@ -1154,11 +1175,12 @@ def write_report(
         join: more results folders (each ``FOLDER`` or ``FOLDER:OLD=NEW``) whose runs join the comparison: a
             method that ran in a sweep of its own beside the others (``load_sources``).
         methods: only these methods (after the renames); None: every method.
+        seeds: only these seeds; None: every seed.
     """
     if metric not in METRICS:
         raise ValueError(f"metric must be one of {METRICS}, got {metric!r}")
     root = parse_source(results_dir)[0]
-    runset = load_sources([results_dir, *join], methods)
+    runset = load_sources([results_dir, *join], methods, seeds)
     out = Path(out_dir) if out_dir is not None else root / "report"
     out.mkdir(parents=True, exist_ok=True)
     tasks, score_notes = _tasks(runset.ok, metric)
@@ -1177,8 +1199,8 @@ def write_report(
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    """``python -m sb3_core.evidence report RESULTS_DIR [--join FOLDER ...] [--methods M ...] [--out DIR]
-    [--metric return|success] [--reference core] [--lam 0.95] [--gate-audit DIR]``."""
+    """``python -m sb3_core.evidence report RESULTS_DIR [--join FOLDER ...] [--methods M ...] [--seeds S ...]
+    [--out DIR] [--metric return|success] [--reference core] [--lam 0.95] [--gate-audit DIR]``."""
     parser = argparse.ArgumentParser(
         prog="python -m sb3_core.evidence report",
         description="Write report.md and figures (PNG) for a results folder of the sweep runner.",
@@ -1192,6 +1214,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         help="more results folders (FOLDER or FOLDER:OLD=NEW) whose runs join the comparison",
     )
     parser.add_argument("--methods", nargs="+", default=None, help="only these methods (after any renames)")
+    parser.add_argument("--seeds", nargs="+", type=int, default=None, help="only these seeds")
     parser.add_argument("--out", default=None, help="output folder (default: RESULTS_DIR/report)")
     parser.add_argument("--metric", choices=METRICS, default="return", help="per-seed score (default: return)")
     parser.add_argument("--reference", default="core", help="method compared with every other (default: core)")
@@ -1216,6 +1239,7 @@ def main(argv: Sequence[str] | None = None) -> int:
             gate_audit=args.gate_audit,
             join=args.join,
             methods=args.methods,
+            seeds=args.seeds,
         )
     except (FileNotFoundError, ValueError) as exc:
         print(f"report: error: {exc}", file=sys.stderr)
