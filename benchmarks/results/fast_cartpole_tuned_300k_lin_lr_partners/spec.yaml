@@ -8,6 +8,11 @@ seeds:
 - 2
 - 3
 - 4
+- 5
+- 6
+- 7
+- 8
+- 9
 budget: 300000
 tasks:
 - sb3_core/CartPoleNoVel-Shift-v0
