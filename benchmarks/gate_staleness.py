@@ -13,11 +13,14 @@ share of those steps in episodes that a matched reset cut short (the env did not
     python benchmarks/gate_staleness.py --lane CartPoleNoVel --variant nominal --seeds 4
     python benchmarks/gate_staleness.py --lane CartPoleNoVel --seeds 4 --overrides '{"gate_horizon": 100}'
 
-``--task`` counts a run of any env id with an entry in ``hyperparams/core.yml`` instead (a MetaWorld task, at its
-entry's settings and ``--timesteps`` env steps), built as the evidence sweep builds its runs:
+``--task`` counts a run of any env id with an entry in ``hyperparams/core.yml`` (or ``--hyperparams DIR``'s
+``core.yml``) instead, at its entry's settings and ``--timesteps`` env steps, built as the evidence sweep builds
+its runs:
 
     python benchmarks/gate_staleness.py --task sb3_core/MetaWorld-faucet-open-v3-Shift-v0 --timesteps 20000 \
         --overrides '{"gate_pairing": "replay"}'
+    python benchmarks/gate_staleness.py --task sb3_core/CartPoleNoVel-Shift-v0 --timesteps 300000 \
+        --hyperparams hyperparams/tuned --seeds 6
 """
 
 from __future__ import annotations
@@ -33,10 +36,16 @@ ACTORS = ("working actor", "candidate = working actor", "frozen candidate", "the
 
 
 def count_actors(
-    lane: str, variant: str, seed: int, overrides: dict[str, Any], task: str | None = None, timesteps: int = 0
+    lane: str,
+    variant: str,
+    seed: int,
+    overrides: dict[str, Any],
+    task: str | None = None,
+    timesteps: int = 0,
+    hyperparams: str | None = None,
 ) -> dict[str, Any]:
     """Train one run with its rollout steps counted by who acted; a fast lane's (``lane``, ``variant``) or, with
-    ``task``, the zoo entry's of that env id for ``timesteps`` steps."""
+    ``task``, the zoo entry's of that env id in ``hyperparams`` (None: the repository's) for ``timesteps`` steps."""
     import torch as th
 
     from sb3_core import CORE
@@ -90,7 +99,7 @@ def count_actors(
         run = build_run(lane, variant, "core", seed, overrides=overrides, algo=Counted)
         model, budget = run.model, int(run.zoo["n_timesteps"])
     else:
-        model, budget = _task_model(task, seed, overrides, Counted), timesteps
+        model, budget = _task_model(task, seed, overrides, Counted, hyperparams), timesteps
     model.learn(budget)
     cut, natural = np.array(ended["cut"]), np.array(ended["natural"])
     return {
@@ -102,8 +111,8 @@ def count_actors(
     }
 
 
-def _task_model(task: str, seed: int, overrides: dict[str, Any], algo: type) -> Any:
-    """``algo`` on ``task`` at its entry in hyperparams/core.yml, built as the evidence sweep builds a run."""
+def _task_model(task: str, seed: int, overrides: dict[str, Any], algo: type, hyperparams: str | None) -> Any:
+    """``algo`` on ``task`` at its entry in ``<hyperparams>/core.yml``, built as the evidence sweep builds a run."""
     import sb3_core.envs  # noqa: F401  (registers the tasks)
     from sb3_core.evidence.sweep import RunSpec, make_run_env, resolve_run
 
@@ -116,6 +125,7 @@ def _task_model(task: str, seed: int, overrides: dict[str, Any], algo: type) -> 
         primary_preset="",
         eval_seeds=(),
         suite="",
+        hyperparams=hyperparams,
         overrides=overrides,
     )
     resolved = resolve_run(spec)
@@ -130,13 +140,16 @@ def main() -> None:
     parser.add_argument("--overrides", default="{}", help="CORE keyword arguments on top of the lane's, as JSON")
     parser.add_argument("--task", help="an env id with an entry in hyperparams/core.yml, instead of a fast lane")
     parser.add_argument("--timesteps", type=int, default=20_000, help="env steps of a --task run")
+    parser.add_argument("--hyperparams", help="the folder of the --task run's core.yml (default: hyperparams/)")
     args = parser.parse_args()
     overrides = json.loads(args.overrides)
     where = f"{args.task}, {args.timesteps} steps" if args.task else f"{args.lane} {args.variant}"
+    if args.task and args.hyperparams:
+        where += f" ({args.hyperparams})"
     print(f"{where}, the entry's gate with {overrides or 'no overrides'}: share of training steps")
     print(f"{'seed':>5} " + " ".join(f"{a:>26}" for a in ACTORS) + "   decisions")
     for seed in args.seeds:
-        result = count_actors(args.lane, args.variant, seed, overrides, args.task, args.timesteps)
+        result = count_actors(args.lane, args.variant, seed, overrides, args.task, args.timesteps, args.hyperparams)
         total = sum(result["counts"].values())
         shares = " ".join(f"{result['counts'][a] / total:>26.1%}" for a in ACTORS)
         print(f"{seed:>5} {shares}   {result['gate_counts']} of {total} steps")
