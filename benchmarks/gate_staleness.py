@@ -142,6 +142,8 @@ def main() -> None:
     parser.add_argument("--timesteps", type=int, default=20_000, help="env steps of a --task run")
     parser.add_argument("--hyperparams", help="the folder of the --task run's core.yml (default: hyperparams/)")
     args = parser.parse_args()
+    if args.hyperparams and not args.task:
+        parser.error("--hyperparams names the folder of a --task run's entry; a lane runs learner_parity's settings")
     overrides = json.loads(args.overrides)
     where = f"{args.task}, {args.timesteps} steps" if args.task else f"{args.lane} {args.variant}"
     if args.task and args.hyperparams:
