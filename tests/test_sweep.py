@@ -431,6 +431,40 @@ def test_ray_backend_writes_the_same_results_as_the_local_pool(tmp_path):
     assert (tmp_path / "ray" / log).read_text() == (tmp_path / "local" / log).read_text()
 
 
+def test_select_runs_keeps_the_named_methods_and_seeds_and_refuses_unknown_ones():
+    runs = tiny_spec(methods=["core", "ppo"], seeds=3).runs()
+    assert [r.run_id for r in sweep.select_runs(runs, ["ppo"], [0, 2])] == [
+        "PendulumNoVel__ppo__seed0",
+        "PendulumNoVel__ppo__seed2",
+    ]
+    assert sweep.select_runs(runs) == runs
+    with pytest.raises(ValueError, match=r"no method \['trpo_u'\]; it has \['core', 'ppo'\]"):
+        sweep.select_runs(runs, ["trpo_u"])
+    with pytest.raises(ValueError, match=r"no seed \[7\]; it has \[0, 1, 2\]"):
+        sweep.select_runs(runs, None, [1, 7])
+
+
+def test_a_selection_runs_only_its_runs_and_keeps_the_whole_spec_in_the_folder(tmp_path, capsys):
+    path = write_spec(tmp_path / "spec.yml", methods=["core", "ppo"], seeds=2)
+    out = tmp_path / "out"
+    assert sweep.main([path, "--out", str(out), "--methods", "ppo", "--seeds", "1", "--dry-run"]) == 0
+    lines = capsys.readouterr().out.splitlines()
+    assert lines == [
+        "PendulumNoVel__ppo__seed1  to do",
+        f"1 runs: 0 done, 0 failed, 1 to do (0 from a checkpoint); results in {out}",
+    ]
+    assert sweep.main([path, "--out", str(out), "--methods", "trpo_u"]) == 2
+    assert "the spec has no method ['trpo_u']" in capsys.readouterr().err
+
+    report = sweep.run_sweep(
+        SweepSpec.from_file(path), out, workers=1, stream=io.StringIO(), methods=["ppo"], seeds=[1]
+    )
+    assert report.ok == ["PendulumNoVel__ppo__seed1"] and report.total == 1
+    assert sorted(p.name for p in (out / "runs").glob("*.json")) == ["PendulumNoVel__ppo__seed1.json"]
+    # spec.yaml is the spec, not the selection: the rest of the sweep resumes into the folder
+    assert yaml.safe_load((out / "spec.yaml").read_text()) == SweepSpec.from_file(path).to_record()
+
+
 def test_cli_dry_run_lists_each_runs_state_in_the_results_folder(tmp_path, capsys):
     path = write_spec(tmp_path / "spec.yml", methods=["core", "ppo"], seeds=2)
     out = tmp_path / "out"

@@ -349,6 +349,23 @@ class SweepSpec:
         ]
 
 
+def select_runs(
+    runs: Sequence[RunSpec], methods: Sequence[str] | None = None, seeds: Sequence[int] | None = None
+) -> list[RunSpec]:
+    """The runs of ``runs`` with one of ``methods`` and one of ``seeds`` (None keeps every one), in their order.
+
+    A name or seed the runs do not have is an error rather than an empty selection: a typo would run nothing.
+    """
+    for label, wanted, present in (
+        ("method", methods, {run.method for run in runs}),
+        ("seed", seeds, {run.seed for run in runs}),
+    ):
+        unknown = sorted(set(wanted or ()) - present, key=str)
+        if unknown:
+            raise ValueError(f"the spec has no {label} {unknown}; it has {sorted(present, key=str)}")
+    return [run for run in runs if (methods is None or run.method in methods) and (seeds is None or run.seed in seeds)]
+
+
 def _is_int(value: Any) -> bool:
     return isinstance(value, (int, np.integer)) and not isinstance(value, bool)
 
@@ -930,6 +947,8 @@ def run_sweep(
     address: str | None = None,
     retry_failed: bool = False,
     stream: Any = None,
+    methods: Sequence[str] | None = None,
+    seeds: Sequence[int] | None = None,
 ) -> SweepReport:
     """Run every run of ``spec`` that has no result in ``results_dir`` yet.
 
@@ -941,6 +960,9 @@ def run_sweep(
     :param address: Ray cluster address (``ray.init(address=...)``); None starts Ray locally
     :param retry_failed: run again the runs recorded as failed (by default they are kept and reported)
     :param stream: where progress goes (default stdout)
+    :param methods: run only these of the spec's methods (default all); the folder's ``spec.yaml`` stays the whole
+        spec, so a later run of the rest resumes into it
+    :param seeds: run only these of the spec's seeds (default all)
     """
     if backend not in ("local", "ray"):
         raise ValueError(f"backend must be 'local' or 'ray', got {backend!r}")
@@ -956,7 +978,7 @@ def run_sweep(
 
     for stale in Path(results_dir, "runs").glob(".*.tmp"):
         stale.unlink()  # a write a kill interrupted: the run it belonged to is redone
-    runs = spec.runs()
+    runs = select_runs(spec.runs(), methods, seeds)
     todo, skipped, kept_failed = [], 0, []
     for run in runs:
         previous = read_result(result_path(results_dir, run.run_id))
@@ -1224,6 +1246,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     parser.add_argument("--workers", type=int, default=None, help="parallel runs (default: the cores)")
     parser.add_argument("--address", default=None, help="Ray cluster address (backend ray)")
     parser.add_argument("--retry-failed", action="store_true", help="run failed runs again")
+    parser.add_argument("--methods", nargs="+", default=None, help="run only these of the spec's methods")
+    parser.add_argument("--seeds", nargs="+", type=int, default=None, help="run only these of the spec's seeds")
     parser.add_argument(
         "--dry-run",
         action="store_true",
@@ -1232,7 +1256,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     args = parser.parse_args(argv)
     try:
         spec = SweepSpec.from_file(args.spec)
-        runs = spec.runs()
+        runs = select_runs(spec.runs(), args.methods, args.seeds)
         for run in runs:
             load_entry(run)  # fail fast: a bad entry is found before the first run starts
     except (SpecError, ValueError) as error:
@@ -1265,5 +1289,14 @@ def main(argv: Sequence[str] | None = None) -> int:
             )
             return 2
         return 0
-    report = run_sweep(spec, args.out, args.backend, args.workers, args.address, args.retry_failed)
+    report = run_sweep(
+        spec,
+        args.out,
+        args.backend,
+        args.workers,
+        args.address,
+        args.retry_failed,
+        methods=args.methods,
+        seeds=args.seeds,
+    )
     return 0 if not report.failed else 1
