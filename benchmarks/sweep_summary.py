@@ -46,8 +46,6 @@ and the mean training return there: whether a budget is one where the methods ha
 from __future__ import annotations
 
 import argparse
-import glob
-import json
 import os
 from collections.abc import Iterator
 from typing import Any
@@ -55,7 +53,7 @@ from typing import Any
 import numpy as np
 
 from sb3_core.common.risk import cvar
-from sb3_core.evidence.report import parse_source
+from sb3_core.evidence.report import load_sources
 from sb3_core.evidence.stats import delta_cvar_interval, late_rise, late_window, t_interval
 
 CVAR_ALPHA = 0.4
@@ -63,21 +61,11 @@ CVAR_ALPHA = 0.4
 
 def load_runs(source: str) -> list[dict[str, Any]]:
     """The finished runs of a results folder, ``FOLDER`` or ``FOLDER:OLD=NEW[,OLD=NEW...]`` (method OLD renamed
-    NEW), parsed as the evidence report parses its sources (``sb3_core.evidence.report.parse_source``)."""
+    NEW), read by the evidence report's own loader (``sb3_core.evidence.report.load_sources``)."""
     try:
-        folder, renames = parse_source(source)
-    except ValueError as exc:
+        return load_sources([source]).ok
+    except (ValueError, FileNotFoundError) as exc:
         raise SystemExit(str(exc)) from None
-    runs = []
-    for path in sorted(glob.glob(os.path.join(folder, "runs", "*.json"))):
-        with open(path, encoding="utf-8") as fh:
-            run = json.load(fh)
-        if run.get("status") != "ok":
-            continue
-        run["method"] = renames.get(run["method"], run["method"])
-        run["results_dir"] = str(folder)  # where its gate log's relative path starts
-        runs.append(run)
-    return runs
 
 
 def rescored(run: dict[str, Any], n_seeds: int | None = None, preset: str | None = None) -> dict[str, Any]:

@@ -14,7 +14,9 @@ def sweep_summary():
 
 def _run(method: str, seed: int, mean_return: float, steps: list[int], returns: list[float]) -> dict:
     return {
+        "run_id": f"reach-v3__{method}__seed{seed}",
         "status": "ok",
+        "task": "Meta-World/reach-v3-Shift-v0",
         "task_name": "reach-v3",
         "method": method,
         "seed": seed,
