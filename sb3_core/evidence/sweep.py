@@ -1213,15 +1213,18 @@ def _run_ray(
             ray.shutdown()
 
 
-def run_state(results_dir: str | os.PathLike[str], run: RunSpec) -> str:
+def run_state(results_dir: str | os.PathLike[str], run: RunSpec, resolved: ResolvedEntry | None = None) -> str:
     """Where a run of a sweep stands in ``results_dir``: ``done`` (with its mean return), ``refused`` (finished
     with hyperparameters the spec no longer gives it: the sweep stops on it), ``failed`` (with the error's type),
-    ``to do, resumes from a checkpoint at N env steps`` or ``to do``."""
+    ``to do, resumes from a checkpoint at N env steps`` or ``to do``.
+
+    :param resolved: the run's entry when the caller has resolved it already (None: resolved here)
+    """
     from sb3_core.common.checkpoints import checkpoint_timesteps, list_checkpoints
 
     record = read_result(result_path(results_dir, run.run_id))
     if record is not None and record.get("status") == "ok":
-        changed = _config_changes(run, record)
+        changed = _config_changes(run, record, resolved)
         if changed:
             return f"refused, trained with other hyperparameters ({', '.join(changed)})"
         return f"done, mean return {record['mean_return']:.1f}"
@@ -1257,8 +1260,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     try:
         spec = SweepSpec.from_file(args.spec)
         runs = select_runs(spec.runs(), args.methods, args.seeds)
-        for run in runs:
-            load_entry(run)  # fail fast: a bad entry is found before the first run starts
+        # fail fast: a bad entry is found before the first run starts
+        resolved = {run.run_id: resolve_run(run) for run in runs}
     except (SpecError, ValueError) as error:
         print(f"error: {error}", file=sys.stderr)
         return 2
@@ -1269,7 +1272,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         except SpecError as error:
             print(f"error: {error}", file=sys.stderr)
             return 2
-        states = [run_state(args.out, run) for run in runs]
+        states = [run_state(args.out, run, resolved[run.run_id]) for run in runs]
         width = max(len(run.run_id) for run in runs)
         for run, state in zip(runs, states, strict=True):
             print(f"{run.run_id:<{width}}  {state}")
