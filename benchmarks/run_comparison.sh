@@ -59,6 +59,12 @@ sweep fast_cartpole_tuned_300k fast_cartpole_tuned_300k
 # Its late decisions, where the gate rolls back half of them: seed 1, CORE's worst, every decision after 200k
 audit gate_audit_cartpole_tuned_300k --tasks sb3_core/CartPoleNoVel-Shift-v0 --seeds 1 --budget 300000 \
     --from-step 200000 --max-decisions 16 --hyperparams "$here/../hyperparams/tuned"
+# The settings that suite adopts (the rate annealed, gate_replay_limit 1, gate_every 3; docs/results.md): CORE and
+# its two partners in the screens' folders (seeds 0-19), the other ablations in their own, and the set at 100k
+sweep fast_cartpole_tuned_300k_lin_lr_replay_limit_every_3 fast_cartpole_tuned_300k_lin_lr_replay_limit_every_3
+sweep fast_cartpole_tuned_300k_lin_lr_partners fast_cartpole_tuned_300k_lin_lr_partners
+sweep fast_cartpole_tuned_adopted_300k fast_cartpole_tuned_adopted_300k
+sweep fast_cartpole_tuned_adopted fast_cartpole_tuned_adopted
 
 # Each report with the gate audit of its settings (benchmarks/gate_audit.py): those run above, and the lanes' at
 # their hand-set settings (committed)
@@ -74,4 +80,14 @@ run "$python" -m sb3_core.evidence report "$results/fast_lane_settings" \
 run "$python" -m sb3_core.evidence report "$results/fast_cartpole_lane_settings" --gate-audit "$results/gate_audit_moderate"
 run "$python" -m sb3_core.evidence report "$results/fast_cartpole_tuned_300k" \
     --gate-audit "$results/gate_audit_cartpole_tuned_300k"
+# The adopted settings' suite: their folders, and the suite's runs of the methods that kept their entries (the
+# others renamed out of the way)
+constant="core=core_constant_rate,core_no_gate=core_no_gate_constant_rate,core_no_history=core_no_history_constant_rate"
+constant="$constant,core_no_history_no_gate=core_no_history_no_gate_constant_rate,core_no_robust=core_no_robust_constant_rate"
+constant="$constant,core_separate_gate=core_separate_gate_constant_rate,ppo_cvar=ppo_cvar_constant_rate"
+run "$python" -m sb3_core.evidence report "$results/fast_cartpole_tuned_adopted_300k" \
+    --join "$results/fast_cartpole_tuned_300k_lin_lr_replay_limit_every_3" "$results/fast_cartpole_tuned_300k_lin_lr_partners" \
+    "$results/fast_cartpole_tuned_300k:$constant" \
+    --methods core core_no_gate core_no_history core_no_history_no_gate core_no_robust core_separate_gate ppo_cvar \
+    trpo_u recurrent_ppo ppo --seeds 0 1 2 3 4 5 6 7 8 9
 exit "$status"
