@@ -356,13 +356,15 @@ def select_runs(
 
     A name or seed the runs do not have is an error rather than an empty selection: a typo would run nothing.
     """
-    for label, wanted, present in (
-        ("method", methods, {run.method for run in runs}),
-        ("seed", seeds, {run.seed for run in runs}),
+    spec_methods = {run.method for run in runs}
+    spec_seeds = {run.seed for run in runs}
+    # each sorted in its own type: seeds in numeric order (10 after 9), not as strings
+    for label, unknown, present in (
+        ("method", sorted(set(methods or ()) - spec_methods), sorted(spec_methods)),
+        ("seed", sorted(set(seeds or ()) - spec_seeds), sorted(spec_seeds)),
     ):
-        unknown = sorted(set(wanted or ()) - present, key=str)
         if unknown:
-            raise ValueError(f"the spec has no {label} {unknown}; it has {sorted(present, key=str)}")
+            raise ValueError(f"the spec has no {label} {unknown}; it has {present}")
     return [run for run in runs if (methods is None or run.method in methods) and (seeds is None or run.seed in seeds)]
 
 
