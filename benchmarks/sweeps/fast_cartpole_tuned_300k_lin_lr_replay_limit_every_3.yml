@@ -4,7 +4,7 @@
 # training steps, a frozen candidate 36.0% and theta_k 15.5% (steps the actor does not train on, with
 # train_on_incumbent false); its no-gate ablation's learner acts all of them. Between candidates the working actor
 # acts in every env. Seeds 0-9, paired by seed with the combined screen; then 10-19, fresh seeds to confirm the
-# best of four screens on 0-9 before CORE's entry adopts it.
+# best of four screens on 0-9 (they did: the 300k suite adopts the three changes, fast_cartpole_tuned_adopted_300k.yml).
 #   python -m sb3_core.evidence sweep benchmarks/sweeps/fast_cartpole_tuned_300k_lin_lr_replay_limit_every_3.yml --out benchmarks/results/fast_cartpole_tuned_300k_lin_lr_replay_limit_every_3 --workers 2
 suite: fast-cartpole
 name: fast-cartpole-tuned-300k-lin-lr-replay-limit-every-3
