@@ -615,7 +615,7 @@ def _new_record(run: RunSpec) -> dict[str, Any]:
     }
 
 
-def execute_run(run: RunSpec, checkpoint_dir: str | None = None) -> dict[str, Any]:
+def execute_run(run: RunSpec, checkpoint_dir: str | None = None, algo_class: type | None = None) -> dict[str, Any]:
     """Train and evaluate one run; never raises for a failure of the run itself (the record says failed).
 
     The warnings of the run (sb3_core's always, such as a ``CheckpointWarning`` for a damaged checkpoint skipped,
@@ -628,6 +628,8 @@ def execute_run(run: RunSpec, checkpoint_dir: str | None = None) -> dict[str, An
         too) saves a run checkpoint there every ``run.checkpoint_every`` iterations (with the gate log and the
         learning curve so far) and continues from the newest good one when it holds one: a killed sweep resumes
         its runs mid-run. None: no checkpoints (a temporary folder holds the gate log)
+    :param algo_class: a subclass of the entry's algorithm standing in for it (a diagnostic that changes one thing
+        about the run, ``benchmarks/episode_cuts.py``); it trains, resumes and is evaluated as the entry's would
     :return: the result record (schema 1) with the gate log's lines under ``"_gate_log_lines"``
     """
     record = _new_record(run)
@@ -635,7 +637,7 @@ def execute_run(run: RunSpec, checkpoint_dir: str | None = None) -> dict[str, An
         _filter_run_warnings()
         log_path = os.path.join(checkpoint_dir or tmp, "gate.jsonl")
         try:
-            _train_and_evaluate(run, record, log_path, checkpoint_dir)
+            _train_and_evaluate(run, record, log_path, checkpoint_dir, algo_class)
             record["status"] = "ok"
         except Exception as error:  # noqa: BLE001  (a failed run is a result: recorded, the sweep goes on)
             record["error"] = {
@@ -697,7 +699,9 @@ def _issue_again(caught: Sequence[warnings.WarningMessage]) -> list[dict[str, An
     return list(distinct.values())
 
 
-def _train_and_evaluate(run: RunSpec, record: dict[str, Any], gate_log_path: str, checkpoint_dir: str | None) -> None:
+def _train_and_evaluate(
+    run: RunSpec, record: dict[str, Any], gate_log_path: str, checkpoint_dir: str | None, stand_in: type | None
+) -> None:
     import torch as th
     from stable_baselines3.common.callbacks import BaseCallback, CallbackList
     from stable_baselines3.common.on_policy_algorithm import OnPolicyAlgorithm
@@ -711,7 +715,9 @@ def _train_and_evaluate(run: RunSpec, record: dict[str, Any], gate_log_path: str
 
     th.set_num_threads(1)
     resolved = resolve_run(run)
-    algo_class = resolved.algo_class
+    if stand_in is not None and not issubclass(stand_in, resolved.algo_class):
+        raise TypeError(f"{stand_in.__name__} stands in for {resolved.algo_class.__name__}: it must subclass it")
+    algo_class = stand_in or resolved.algo_class
     settings = resolved.env
     record["algo"] = algo_class.__name__
     record["config"] = _json_safe(resolved.hyperparams)
@@ -739,7 +745,7 @@ def _train_and_evaluate(run: RunSpec, record: dict[str, Any], gate_log_path: str
             keep = [i for i, t in enumerate(saved["timesteps"]) if t <= model.num_timesteps]
             curve = {key: [saved[key][i] for i in keep] for key in curve}
     else:
-        model = make_run_model(run, resolved, env)
+        model = make_run_model(run, resolved, env, algo_class)
 
     class _Curve(BaseCallback):
         """SB3's rollout/ep_rew_mean (mean of the last 100 training episodes) at the end of every rollout."""
