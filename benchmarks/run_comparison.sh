@@ -65,6 +65,8 @@ sweep fast_cartpole_tuned_300k_lin_lr_replay_limit_every_3 fast_cartpole_tuned_3
 sweep fast_cartpole_tuned_300k_lin_lr_partners fast_cartpole_tuned_300k_lin_lr_partners
 sweep fast_cartpole_tuned_adopted_300k fast_cartpole_tuned_adopted_300k
 sweep fast_cartpole_tuned_adopted fast_cartpole_tuned_adopted
+# The pendulum's tuned suite at three times the budget, where its 100k curves all still rise: the longest, last
+sweep fast_pendulum_tuned_300k fast_pendulum_tuned_300k
 
 # Each report with the gate audit of its settings (benchmarks/gate_audit.py): those run above, and the lanes' at
 # their hand-set settings (committed)
@@ -90,4 +92,5 @@ run "$python" -m sb3_core.evidence report "$results/fast_cartpole_tuned_adopted_
     "$results/fast_cartpole_tuned_300k:$constant" \
     --methods core core_no_gate core_no_history core_no_history_no_gate core_no_robust core_separate_gate ppo_cvar \
     trpo_u recurrent_ppo ppo --seeds 0 1 2 3 4 5 6 7 8 9
+run "$python" -m sb3_core.evidence report "$results/fast_pendulum_tuned_300k"
 exit "$status"

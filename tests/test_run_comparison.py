@@ -51,11 +51,12 @@ def test_the_queue_runs_every_sweep_then_the_reports(tmp_path):
         "fast_cartpole_tuned_300k_lin_lr_partners.yml",
         "fast_cartpole_tuned_adopted_300k.yml",
         "fast_cartpole_tuned_adopted.yml",
+        "fast_pendulum_tuned_300k.yml",  # the longest last
     ]
     assert all(Path(s).is_file() for s in sweeps)  # every spec the queue names exists
     assert f"--out {tmp_path}/results/fast_cartpole_tuned --workers 3" in calls[3]
     reports = [c for c in calls if c.split()[:3] == ["-m", "sb3_core.evidence", "report"]]
-    assert len(reports) == 7 and len(calls) == 22
+    assert len(reports) == 8 and len(calls) == 24
     assert f"--join {tmp_path}/results/metaworld_300k_horizon_200" in reports[0]
     # the adopted suite's report joins the suite's runs of the methods that kept their entries, the rest renamed
     assert f"{tmp_path}/results/fast_cartpole_tuned_300k:core=core_constant_rate," in reports[6]
@@ -75,7 +76,7 @@ def test_the_queue_runs_every_sweep_then_the_reports(tmp_path):
 
 def test_a_failed_sweep_lets_the_queue_go_on_and_exit_1(tmp_path):
     rc, calls = _queue(tmp_path, fail_on="fast_tuned.yml", fail_status=1)
-    assert rc == 1 and len(calls) == 22
+    assert rc == 1 and len(calls) == 24
 
 
 def test_a_sweep_stopped_by_a_signal_stops_the_queue(tmp_path):
