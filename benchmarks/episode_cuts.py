@@ -7,13 +7,15 @@ in the tail. This script tests the cuts apart from the gate: it trains a spec's 
 ``diagnostic_models.CutEpisodesCORE``, which cuts every env's running episode at once at random steps, on average
 every ``--cut-every`` rollout steps, and scores the final policy as the sweep does (the spec's held-out matched
 seeds). The results folder is a sweep's (``runs/*.json`` under the spec's method name, the cut counts under
-``"episode_cuts"`` in each record), so ``sweep_summary.py`` and the report compare it with the uncut runs:
+``"episode_cuts"`` in each record), so ``sweep_summary.py`` and the report compare it with the uncut runs. A cut
+every 425 steps is the gated run's count: its 697 cut episodes over 8 envs are about 87 cuts in 37,500 rollout
+steps per env:
 
     python benchmarks/episode_cuts.py benchmarks/sweeps/fast_cartpole_tuned_300k_lin_lr_partners.yml \\
-        --method core_no_gate --seeds 0 1 2 3 4 5 6 7 8 9 --cut-every 375 \\
-        --out benchmarks/results/episode_cuts/every_375 --workers 2
+        --method core_no_gate --seeds 0 1 2 3 4 5 6 7 8 9 --cut-every 425 \\
+        --out benchmarks/results/episode_cuts/every_425 --workers 2
     python benchmarks/sweep_summary.py benchmarks/results/fast_cartpole_tuned_300k_lin_lr_partners \\
-        benchmarks/results/episode_cuts/every_375:core_no_gate=cut_every_375 --methods core_no_gate cut_every_375 \\
+        benchmarks/results/episode_cuts/every_425:core_no_gate=cut_every_425 --methods core_no_gate cut_every_425 \\
         --seeds 0 1 2 3 4 5 6 7 8 9 --complete --against core_no_gate
 
 Runs resume from their checkpoints (``<out>/checkpoints``) and a finished run is not run again.
