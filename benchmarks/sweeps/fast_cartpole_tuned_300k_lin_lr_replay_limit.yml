@@ -4,11 +4,15 @@
 # the run on two seeds of five: the record that holds the gate late at a constant rate may hold it here too, while
 # the learner's late steps are small. Does a record re-measured after each failed candidate let CORE follow its
 # settling learner?
+# Seeds 10-19 (added after the adopted suite): gate_every 3 was chosen as the best of four screens on seeds 0-9, and
+# its lift over this spec's candidate every update is measured only there (+4 / +58 / +20). The rule, set before
+# these runs: the lift is confirmed if on seeds 10-19 gate_every 3's runs are above these in the worst seed and
+# CVaR_40; otherwise why fewer candidates help has nothing to explain.
 #   python -m sb3_core.evidence sweep benchmarks/sweeps/fast_cartpole_tuned_300k_lin_lr_replay_limit.yml --out benchmarks/results/fast_cartpole_tuned_300k_lin_lr_replay_limit --workers 2
 suite: fast-cartpole
 name: fast-cartpole-tuned-300k-lin-lr-replay-limit
 methods: [core]
-seeds: [0, 1, 2, 3, 4, 5, 6, 7, 8, 9]
+seeds: [0, 1, 2, 3, 4, 5, 6, 7, 8, 9, 10, 11, 12, 13, 14, 15, 16, 17, 18, 19]
 budget: 300000
 hyperparams: ../../hyperparams/tuned
 overrides:
