@@ -83,3 +83,9 @@ def test_a_stand_in_must_subclass_the_entrys_algorithm(spec_path, tmp_path):
     (run,) = [r for r in sweep.SweepSpec.from_file(spec_path).runs() if r.method == "core_no_gate"]
     record = sweep.execute_run(run, None, algo_class=PPOCVaR)
     assert record["status"] == "failed" and "must subclass" in record["error"]["message"]
+
+
+def test_the_cut_learner_refuses_a_gate(episode_cuts, spec_path):
+    (run,) = [r for r in sweep.SweepSpec.from_file(spec_path).runs() if r.method == "core"]
+    record = sweep.execute_run(run, None, algo_class=episode_cuts.CutEpisodesCORE)
+    assert record["status"] == "failed" and "build it with gate=False" in record["error"]["message"]
