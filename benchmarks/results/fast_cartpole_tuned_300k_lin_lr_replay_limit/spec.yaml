@@ -12,6 +12,16 @@ seeds:
 - 7
 - 8
 - 9
+- 10
+- 11
+- 12
+- 13
+- 14
+- 15
+- 16
+- 17
+- 18
+- 19
 budget: 300000
 tasks:
 - sb3_core/CartPoleNoVel-Shift-v0
