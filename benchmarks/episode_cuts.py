@@ -33,6 +33,7 @@ from typing import Any
 from diagnostic_models import CutEpisodesCORE
 
 from sb3_core.evidence.sweep import (
+    RunSpec,
     SweepSpec,
     checkpoint_path,
     execute_run,
@@ -58,10 +59,8 @@ def cut_summary(counts: dict[str, Any], cut_every: float) -> dict[str, Any]:
     }
 
 
-def run_one(spec_path: str, method: str, seed: int, cut_every: float, out: str) -> str:
+def run_one(run: RunSpec, cut_every: float, out: str) -> str:
     """Train and score one cut run (in a worker process); the line to print."""
-    spec = SweepSpec.from_file(spec_path)
-    (run,) = [r for r in spec.runs() if r.method == method and r.seed == seed]
     CutEpisodesCORE.cut_every = cut_every
     CutEpisodesCORE.last_counts = None
     record = execute_run(run, checkpoint_path(out, run.run_id), algo_class=CutEpisodesCORE)
@@ -108,7 +107,7 @@ def main(argv: list[str] | None = None) -> int:
     print(f"{len(todo)} runs to do, {len(args.seeds) - len(todo)} finished before; cut every {args.cut_every} steps")
     os.makedirs(os.path.join(args.out, "runs"), exist_ok=True)
     with ProcessPoolExecutor(max_workers=max(1, args.workers)) as pool:
-        futures = [pool.submit(run_one, args.spec, args.method, s, args.cut_every, args.out) for s in todo]
+        futures = [pool.submit(run_one, runs[seed], args.cut_every, args.out) for seed in todo]
         for future in futures:
             print(future.result(), flush=True)
     return 0
