@@ -524,14 +524,15 @@ def test_without_common_noise_pairs_share_only_their_reset() -> None:
     assert MatchedPairs.noise_seed(7, stream=1) != MatchedPairs.noise_seed(7)
 
 
-def _pendulum_pairs(n_steps: int, rollouts: int, **kwargs) -> tuple[CORE, Recorder]:
-    """CORE's paired gate on four Pendulum-v1 envs, two pairs a decision, trained for ``rollouts`` rollouts."""
+def _pendulum_pairs(n_steps: int, rollouts: int, final_steps: int = 0, **kwargs) -> tuple[CORE, Recorder]:
+    """CORE's paired gate on four Pendulum-v1 envs, two pairs a decision, trained for ``rollouts`` rollouts and
+    a budget of ``final_steps`` beyond them for the final decision."""
     recorder = Recorder()
     env = make_vec_env("Pendulum-v1", n_envs=4, seed=0)
     settings = {**SMALL, "n_steps": n_steps, "chunk_len": 16}
     gate_kwargs = {"n_seeds": 2, **kwargs.pop("gate_kwargs", {})}
     model = CORE("MlpLstmPolicy", env, **settings, gate_kwargs=gate_kwargs, **kwargs)
-    model.learn(n_steps * 4 * rollouts, callback=recorder)
+    model.learn(n_steps * 4 * rollouts + final_steps, callback=recorder)
     return model, recorder
 
 
@@ -545,7 +546,7 @@ def _spy_final_decision(monkeypatch: pytest.MonkeyPatch) -> dict[str, object]:
     seen: dict[str, object] = {}
     original = CORE._final_decision
 
-    def spy(self: CORE) -> None:
+    def spy(self: CORE) -> bool:
         assert self._incumbent is not None
         seen["working"] = [p.detach().clone() for p in self.policy.actor_parameters()]
         seen["incumbent"] = [p.clone() for p in self._incumbent.params]
@@ -553,7 +554,7 @@ def _spy_final_decision(monkeypatch: pytest.MonkeyPatch) -> dict[str, object]:
         vec_normalize = self.get_vec_normalize_env()
         if vec_normalize is not None:
             seen["obs_mean"] = vec_normalize.obs_rms.mean.copy()
-        original(self)
+        return original(self)
 
     monkeypatch.setattr(CORE, "_final_decision", spy)
     return seen
@@ -565,9 +566,10 @@ def _same(a: list[th.Tensor], b: list[th.Tensor]) -> bool:
 
 def test_final_decision_judges_the_last_update_on_pairs_of_its_own(monkeypatch: pytest.MonkeyPatch) -> None:
     # Two rollouts of 256 steps on four 200-step envs: the candidate of update 1 is judged in rollout 2 (one
-    # window of two slots), update 2 is judged after it on pairs of its own: one window, 200 steps x 4 envs
+    # window of two slots), update 2 is judged after it on pairs of its own: one window, 200 steps x 4 envs, within
+    # the budget (the 800 steps beyond the two rollouts are too few for a third)
     seen = _spy_final_decision(monkeypatch)
-    model, recorder = _pendulum_pairs(256, 2, gate_final_budget=1.0, gate_kwargs=ALWAYS_PROMOTE)
+    model, recorder = _pendulum_pairs(256, 2, final_steps=800, gate_final_budget=1.0, gate_kwargs=ALWAYS_PROMOTE)
     assert [(r.decision, r.final, r.gate_env_steps) for r in recorder.records] == [
         ("promote", False, 0),
         ("promote", True, 800),
@@ -599,7 +601,9 @@ def test_the_final_decisions_windows(
     monkeypatch: pytest.MonkeyPatch, settings: dict, final_pairs: int, gate_steps: int, scored_length: int
 ) -> None:
     _spy_final_decision(monkeypatch)
-    model, recorder = _pendulum_pairs(256, 2, gate_final_budget=1.0, gate_kwargs=ALWAYS_PROMOTE, **settings)
+    model, recorder = _pendulum_pairs(
+        256, 2, final_steps=gate_steps, gate_final_budget=1.0, gate_kwargs=ALWAYS_PROMOTE, **settings
+    )
     assert [(r.decision, r.final, r.n_pairs, r.gate_env_steps) for r in recorder.records] == [
         ("promote", False, 2, 0),
         ("promote", True, final_pairs, gate_steps),
@@ -623,7 +627,12 @@ def test_deterministic_final_pairs_score_what_the_matched_evaluation_scores(dete
     from sb3_core import matched_evaluate
 
     model, recorder = _pendulum_pairs(
-        256, 2, gate_final_budget=1.0, gate_final_deterministic=deterministic, gate_kwargs=ALWAYS_PROMOTE
+        256,
+        2,
+        final_steps=800,
+        gate_final_budget=1.0,
+        gate_final_deterministic=deterministic,
+        gate_kwargs=ALWAYS_PROMOTE,
     )
     final = recorder.records[-1]
     assert final.final and final.decision == "promote" and len(final.seeds) == 2
@@ -644,7 +653,7 @@ def test_final_rollback_leaves_the_committed_policy_bit_identical(monkeypatch: p
         gate_final_budget=1.0,
         gate_kwargs=dict(n_seeds=2, **ALWAYS_ROLLBACK),
     )
-    model.learn(2 * 256 * 4, callback=recorder)
+    model.learn(2 * 256 * 4 + 800, callback=recorder)
     assert [(r.decision, r.final) for r in recorder.records] == [("rollback", False), ("rollback", True)]
     assert _same(list(model.policy.actor_parameters()), seen["incumbent"])  # type: ignore[arg-type]
     # The working actor (rollback_mode "keep") learns on in the next learn(); VecNormalize did not move
@@ -659,23 +668,67 @@ def test_without_final_decision_the_last_update_stays_unjudged() -> None:
     assert model.num_timesteps == 2 * 256 * 4 and model.total_gate_env_steps == 0
 
 
-def test_a_final_decision_over_its_budget_is_skipped(monkeypatch: pytest.MonkeyPatch) -> None:
-    # One window of two slots, 200-step episodes, four envs: 800 steps expected, over 10% of the 2,048 steps
+def test_the_final_decisions_steps_are_reserved_within_the_budget() -> None:
+    # Three rollouts' budget, 3,072 steps: after rollout 2 the final decision's 800 expected steps (one window,
+    # 200 steps x 4 envs) leave no room for rollout 3, so update 2 is the last; the run ends at 2,048 + 800
+    model, recorder = _pendulum_pairs(256, 3, gate_final_budget=1.0, gate_kwargs=ALWAYS_PROMOTE)
+    assert [(r.decision, r.final, r.gate_env_steps) for r in recorder.records] == [
+        ("promote", False, 0),
+        ("promote", True, 800),
+    ]
+    assert model.num_timesteps == 2 * 256 * 4 + 800 < 3 * 256 * 4
+    assert recorder.records[-1].train_env_steps == 2 * 256 * 4
+
+
+def test_without_counting_against_the_budget_the_final_steps_come_after_it() -> None:
+    # gate_counts_budget=False: nothing is reserved, the rollouts use the whole budget and the final decision's
+    # steps are the gate's own (not in num_timesteps)
+    model, recorder = _pendulum_pairs(
+        256, 2, gate_final_budget=1.0, gate_counts_budget=False, gate_kwargs=ALWAYS_PROMOTE
+    )
+    assert [(r.final, r.gate_env_steps) for r in recorder.records] == [(False, 0), (True, 800)]
+    assert model.num_timesteps == 2 * 256 * 4 and model.total_gate_env_steps == 800
+
+
+def test_a_final_decision_over_its_budget_is_skipped() -> None:
+    # One window of two slots, 200-step episodes, four envs: 800 steps expected, over 10% of the 2,048 steps.
+    # Nothing is reserved for it, and the two rollouts use the whole budget
     model, recorder = _pendulum_pairs(256, 2, gate_kwargs=ALWAYS_PROMOTE)
     assert model._pairs is not None and model._expected_final_steps(model._pairs) == 200 * 4
     assert [r.final for r in recorder.records] == [False] and model.total_gate_env_steps == 0
-    # An estimate that falls short: the cap stops the steps. int(0.39 x 2,048) = 798 allows 199 steps of the four
-    # envs, one short of the pairs' 200, so nothing is decided; the steps taken still count
-    monkeypatch.setattr(CORE, "_expected_final_steps", lambda self, pairs: 1)
-    model, recorder = _pendulum_pairs(256, 2, gate_final_budget=0.39, gate_kwargs=ALWAYS_PROMOTE)
-    assert [(r.final, r.decision, r.reason, r.gate_env_steps) for r in recorder.records] == [
-        (False, "promote", "gate", 0),
-        (True, "monitor", "final_budget", 796),  # theta_k stays; the record accounts the steps
-    ]
-    assert model.total_gate_env_steps == 796 and model.num_timesteps == 2 * 256 * 4 + 796
-    assert model._candidate is None
+    assert model.num_timesteps == 2 * 256 * 4
+    # Room for the pairs after two rollouts, but over gate_final_budget's cap (712): nothing is reserved, the
+    # rollouts go on (a third, as SB3's loop runs them) and the final decision is skipped
+    model, recorder = _pendulum_pairs(256, 2, final_steps=800, gate_final_budget=0.25, gate_kwargs=ALWAYS_PROMOTE)
+    assert not any(r.final for r in recorder.records) and model.total_gate_env_steps == 0
+    assert model.num_timesteps == 3 * 256 * 4
     with pytest.raises(ValueError, match="gate_final_budget"):
         CORE("MlpLstmPolicy", LANE, gate_final_budget=0.0)
+
+
+@pytest.mark.parametrize(
+    "budget_share, final_steps, cap",
+    [
+        (1.0, 796, 796),  # the budget left after two rollouts stops the pairs
+        (0.25, 800, int(0.25 * (2 * 256 * 4 + 800))),  # gate_final_budget's share of the run (712) stops them
+    ],
+)
+def test_a_final_decision_stops_at_its_cap(
+    monkeypatch: pytest.MonkeyPatch, budget_share: float, final_steps: int, cap: int
+) -> None:
+    # An estimate that falls short (1 step): the cap stops the pairs before their 200 steps x 4 envs, so nothing
+    # is decided and theta_k stays; the steps taken (whole steps of the four envs) still count
+    monkeypatch.setattr(CORE, "_expected_final_steps", lambda self, pairs: 1)
+    model, recorder = _pendulum_pairs(
+        256, 2, final_steps=final_steps, gate_final_budget=budget_share, gate_kwargs=ALWAYS_PROMOTE
+    )
+    taken = cap - cap % 4
+    assert [(r.final, r.decision, r.reason, r.gate_env_steps) for r in recorder.records] == [
+        (False, "promote", "gate", 0),
+        (True, "monitor", "final_budget", taken),
+    ]
+    assert model.total_gate_env_steps == taken and model.num_timesteps == 2 * 256 * 4 + taken
+    assert model._candidate is None
 
 
 def test_once_the_quota_is_met_pair_members_part_ways() -> None:

@@ -128,13 +128,17 @@ class CORE(RiskAwareOnPolicyAlgorithm):
         so that in a rollback streak all candidates replay the same few episodes (same starts, same noise)
     :param gate_final_decision: paired mode: after the last update of ``learn()``, judge it on extra pairs run in
         the training envs for the gate alone (counted in ``gate_env_steps`` and in ``num_timesteps``; frozen
-        VecNormalize statistics; nothing of them trains). Without it the committed policy ends at least one update
-        behind the working actor, since the update after the last rollout is never judged
+        VecNormalize statistics; nothing of them trains). With ``gate_counts_budget`` their expected steps are
+        reserved within ``total_timesteps``: the last update is the one after which another rollout would not
+        leave room for them, and the run ends after the pairs, at or under the budget. Without it the committed
+        policy ends at least one update behind the working actor, since the update after the last rollout is
+        never judged
     :param gate_final_budget: the most env steps the final decision may take, as a share of ``total_timesteps``
-        (with ``reset_num_timesteps=False``, of the run's total: a resumed run decides as the uninterrupted one). A
-        decision expected to cost more (its windows x the longest scored episode so far x the envs), or with no
-        pair scored yet, is skipped; one that reaches the cap before its pairs are complete keeps theta_k (a
-        monitor, reason ``"final_budget"``, that accounts the steps)
+        (with ``reset_num_timesteps=False``, of the run's total: a resumed run decides as the uninterrupted one),
+        and with ``gate_counts_budget`` no more than the budget left. A decision expected to cost more (its
+        windows x the longest scored episode so far x the envs), or with no pair scored yet, is skipped (nothing
+        is reserved for it); one that reaches the cap before its pairs are complete keeps theta_k (a monitor,
+        reason ``"final_budget"``, that accounts the steps)
     :param gate_final_pairs: complete pairs the final decision needs (None: ``n_seeds``, as every decision). The
         final decision sets the policy the run ends on, and its pairs cost only the gate's own steps (within
         ``gate_final_budget``): near convergence a task's episodes can be bimodal (MetaWorld's success or miss), and
@@ -157,8 +161,8 @@ class CORE(RiskAwareOnPolicyAlgorithm):
     :param gate_seed_refresh: separate mode: ``"promote"`` (default) keeps the matched set while the incumbent
         stays, so the incumbent's side of the pairs is reused (its uncertainty re-measured under the current
         critic) and a decision after a rollback costs half; ``"always"`` draws a new set every decision
-    :param gate_counts_budget: separate mode: gate environment steps count against ``total_timesteps``
-        (budget parity; the paired gate has no steps of its own)
+    :param gate_counts_budget: gate environment steps count against ``total_timesteps`` (budget parity): the
+        separate gate's, and the paired gate's final decision (its other pairs are rollout steps)
     :param score_scale: divide paired return deltas by this (default 1: raw returns), or ``"auto"``: by the
         standard deviation of recent training episode returns. With ``"auto"`` the paper's c_u and c_0 demand
         an improvement of 1-4% of the return spread per iteration, which stalled learning on the pendulum lane
@@ -799,9 +803,11 @@ class CORE(RiskAwareOnPolicyAlgorithm):
                 self._candidate = self.actor_state()
                 self._candidate_gain = previous_gain + self._gain_since_candidate
                 self._gain_since_candidate = 0.0
-            if getattr(self, "gate_final_decision", False) and self.num_timesteps >= self._total_timesteps:
-                # The last iteration of learn(): this update has no next rollout to be judged in
-                self._final_decision()
+            if getattr(self, "gate_final_decision", False) and self._last_update():
+                # The last iteration of learn(): this update has no next rollout to be judged in. Once its pairs
+                # have run, the budget left is theirs: no rollout follows
+                if self._final_decision():
+                    self._stop_requested = True
         elif self.gate_iteration % self.gate_every == 0:
             self._separate_gate_decision(critic, step)
 
@@ -921,26 +927,57 @@ class CORE(RiskAwareOnPolicyAlgorithm):
         if pairs.unmatched:
             self.logger.record("gate/unmatched_pairs", pairs.unmatched)
 
-    def _final_decision(self) -> None:
+    def _last_update(self) -> bool:
+        """Whether this update is learn()'s last: the budget is spent, or the next rollout would not leave room
+        for the final decision's expected steps (reserved within ``total_timesteps`` when the gate's steps count
+        against it, so that CORE's run takes no more env steps than a gate-free one's)."""
+        assert self.env is not None
+        if self.num_timesteps >= self._total_timesteps:
+            return True
+        reserve = self._final_reserve()
+        rollout_steps = self.n_steps * self.env.num_envs
+        return reserve > 0 and self.num_timesteps + rollout_steps + reserve > self._total_timesteps
+
+    def _final_cap(self) -> int:
+        """The most env steps the final decision may take: ``gate_final_budget`` of the run's total (a resumed
+        run's total, as the uninterrupted one's: the same decisions), and, when the gate's steps count against
+        the budget, no more than the budget left."""
+        cap = int(getattr(self, "gate_final_budget", 0.1) * self._total_timesteps)
+        if self.gate_counts_budget:
+            cap = min(cap, self._total_timesteps - self.num_timesteps)
+        return cap
+
+    def _final_reserve(self) -> int:
+        """The env steps kept back from training for the final decision: its expected steps, when they count
+        against the budget and fit its cap; else 0 (no pair scored yet, a decision it would skip, or steps that
+        are the gate's own)."""
+        assert self.env is not None
+        if not self.gate_counts_budget:
+            return 0
+        expected = self._expected_final_steps(self._matched_pairs(self.env.num_envs))
+        return expected if expected <= self._final_cap() else 0
+
+    def _final_decision(self) -> bool:
         """``gate_final_decision``: judge the working actor, the last update, against theta_k on pairs run for
         the gate alone; a candidate still collecting pairs gives way to it (the working actor is its later
         version). Nothing of these steps trains, and VecNormalize's statistics stay as the last rollout left them.
+
+        :return: whether its pairs ran (False: nothing to judge, or skipped)
         """
         assert self._incumbent is not None and self.env is not None
         working = self.actor_state()
         if _same_tensors(working.params, self._incumbent.params):
-            return  # no update since the last commit: nothing to judge
+            return False  # no update since the last commit: nothing to judge
         pairs = self._matched_pairs(self.env.num_envs)
-        # A share of the run's steps (a resumed run's total, as the uninterrupted one's: the same decisions)
-        cap = int(getattr(self, "gate_final_budget", 0.1) * self._total_timesteps)
+        cap = self._final_cap()
         expected = self._expected_final_steps(pairs)
         self.logger.record("gate/final_expected_steps", expected)
         if expected == 0 or expected > cap:
-            # No pair scored yet (a run too short for one decision has no estimate), or too dear for this run: the
-            # last update waits for the next learn() call's first decision
+            # No pair scored yet (a run too short for one decision has no estimate), or too dear for the budget
+            # left: the last update waits for the next learn() call's first decision
             if self.verbose >= 1:
                 print(f"CORE: no final decision, its pairs would take about {expected} env steps (cap {cap})")
-            return
+            return False
         self._candidate_gain = (self._candidate_gain if self._candidate is not None else 0.0) + (
             self._gain_since_candidate
         )
@@ -971,6 +1008,7 @@ class CORE(RiskAwareOnPolicyAlgorithm):
         self._updates_to_candidate = self.gate_every - 1
         pairs.quota = self.gate_profile.n_seeds
         pairs.restart()
+        return True
 
     def _final_quota(self) -> int:
         """The complete pairs the final decision needs: ``gate_final_pairs``, else ``n_seeds``."""
