@@ -64,6 +64,8 @@ audit gate_audit_cartpole_tuned_300k --tasks sb3_core/CartPoleNoVel-Shift-v0 --s
 sweep fast_cartpole_tuned_300k_lin_lr_replay_limit_every_3 fast_cartpole_tuned_300k_lin_lr_replay_limit_every_3
 sweep fast_cartpole_tuned_300k_lin_lr_partners fast_cartpole_tuned_300k_lin_lr_partners
 sweep fast_cartpole_tuned_adopted_300k fast_cartpole_tuned_adopted_300k
+# Its gated runs again with the final decision's steps within the budget (the CORE code since then)
+sweep fast_cartpole_tuned_adopted_300k_within_budget fast_cartpole_tuned_adopted_300k_within_budget
 sweep fast_cartpole_tuned_adopted fast_cartpole_tuned_adopted
 # The pendulum's tuned suite at three times the budget, where its 100k curves all still rise: the longest, last
 sweep fast_pendulum_tuned_300k fast_pendulum_tuned_300k
@@ -83,12 +85,14 @@ run "$python" -m sb3_core.evidence report "$results/fast_cartpole_lane_settings"
 run "$python" -m sb3_core.evidence report "$results/fast_cartpole_tuned_300k" \
     --gate-audit "$results/gate_audit_cartpole_tuned_300k"
 # The adopted settings' suite: their folders, and the suite's runs of the methods that kept their entries (the
-# others renamed out of the way)
+# others renamed out of the way). The gated runs are the within-budget folder's; the earlier ones, whose final
+# decision ran past the budget, are renamed out of the way too
 constant="core=core_constant_rate,core_no_gate=core_no_gate_constant_rate,core_no_history=core_no_history_constant_rate"
 constant="$constant,core_no_history_no_gate=core_no_history_no_gate_constant_rate,core_no_robust=core_no_robust_constant_rate"
 constant="$constant,core_separate_gate=core_separate_gate_constant_rate,ppo_cvar=ppo_cvar_constant_rate"
-run "$python" -m sb3_core.evidence report "$results/fast_cartpole_tuned_adopted_300k" \
-    --join "$results/fast_cartpole_tuned_300k_lin_lr_replay_limit_every_3" "$results/fast_cartpole_tuned_300k_lin_lr_partners" \
+past="core_no_history=core_no_history_past_budget,core_no_robust=core_no_robust_past_budget"
+run "$python" -m sb3_core.evidence report "$results/fast_cartpole_tuned_adopted_300k:$past" \
+    --join "$results/fast_cartpole_tuned_adopted_300k_within_budget" "$results/fast_cartpole_tuned_300k_lin_lr_partners" \
     "$results/fast_cartpole_tuned_300k:$constant" \
     --methods core core_no_gate core_no_history core_no_history_no_gate core_no_robust core_separate_gate ppo_cvar \
     trpo_u recurrent_ppo ppo --seeds 0 1 2 3 4 5 6 7 8 9

@@ -50,17 +50,21 @@ def test_the_queue_runs_every_sweep_then_the_reports(tmp_path):
         "fast_cartpole_tuned_300k_lin_lr_replay_limit_every_3.yml",
         "fast_cartpole_tuned_300k_lin_lr_partners.yml",
         "fast_cartpole_tuned_adopted_300k.yml",
+        "fast_cartpole_tuned_adopted_300k_within_budget.yml",  # its gated runs, the final decision within budget
         "fast_cartpole_tuned_adopted.yml",
         "fast_pendulum_tuned_300k.yml",  # the longest last
     ]
     assert all(Path(s).is_file() for s in sweeps)  # every spec the queue names exists
     assert f"--out {tmp_path}/results/fast_cartpole_tuned --workers 3" in calls[3]
     reports = [c for c in calls if c.split()[:3] == ["-m", "sb3_core.evidence", "report"]]
-    assert len(reports) == 8 and len(calls) == 24
+    assert len(reports) == 8 and len(calls) == 25
     assert f"--join {tmp_path}/results/metaworld_300k_horizon_200" in reports[0]
     # the adopted suite's report joins the suite's runs of the methods that kept their entries, the rest renamed
     assert f"{tmp_path}/results/fast_cartpole_tuned_300k:core=core_constant_rate," in reports[6]
     assert "ppo_cvar=ppo_cvar_constant_rate --methods" in reports[6] and "--gate-audit" not in reports[6]
+    # its gated runs are the within-budget folder's, the earlier ones renamed out of the way
+    assert f"--join {tmp_path}/results/fast_cartpole_tuned_adopted_300k_within_budget " in reports[6]
+    assert "adopted_300k:core_no_history=core_no_history_past_budget,core_no_robust=" in reports[6]
     # each gate audit runs after the sweep whose settings it audits, before the reports
     audit_runs = [c for c in calls if c.split()[0].endswith("gate_audit.py")]
     assert [calls.index(c) for c in audit_runs] == [2, 4, 7, 10]
@@ -76,7 +80,7 @@ def test_the_queue_runs_every_sweep_then_the_reports(tmp_path):
 
 def test_a_failed_sweep_lets_the_queue_go_on_and_exit_1(tmp_path):
     rc, calls = _queue(tmp_path, fail_on="fast_tuned.yml", fail_status=1)
-    assert rc == 1 and len(calls) == 24
+    assert rc == 1 and len(calls) == 25
 
 
 def test_a_sweep_stopped_by_a_signal_stops_the_queue(tmp_path):
