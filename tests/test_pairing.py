@@ -690,6 +690,37 @@ def test_without_counting_against_the_budget_the_final_steps_come_after_it() -> 
     assert model.num_timesteps == 2 * 256 * 4 and model.total_gate_env_steps == 800
 
 
+@pytest.mark.parametrize(
+    "budget_share, counts_budget, reserve",
+    [
+        (1.0, True, 1600),  # live pairs alone: 4 pairs on 2 slots, two windows of 200 steps x 4 envs
+        (0.01, True, 1000),  # at most the cap, 1% of 100k (the 800 expected fit it)
+        (0.007, True, 0),  # the 800 expected do not fit 700: nothing reserved, the decision will be skipped
+        (1.0, False, 0),  # the steps are the gate's own
+    ],
+)
+def test_the_reserve_counts_live_pairs_alone(budget_share: float, counts_budget: bool, reserve: int) -> None:
+    # With replays a window can score two pairs a slot while the replay record lasts, so the estimate varies with
+    # the record; the reserve takes the most windows, so that a record spent after the last update was chosen
+    # still leaves the decision its room
+    env = make_vec_env("Pendulum-v1", n_envs=4, seed=0)
+    model = CORE(
+        "MlpLstmPolicy",
+        env,
+        **SMALL,
+        gate_pairing="replay",
+        gate_final_pairs=4,
+        gate_final_budget=budget_share,
+        gate_counts_budget=counts_budget,
+        gate_kwargs=dict(n_seeds=2),
+    )
+    model._total_timesteps, model.num_timesteps, model.longest_scored_episode = 100_000, 0, 200
+    pairs = model._matched_pairs(4)
+    pairs.pairs_per_window = lambda scoring_only=False: 4 if scoring_only else 2  # type: ignore[method-assign]
+    assert model._expected_final_steps(pairs) == 800 and model._expected_final_steps(pairs, replays=False) == 1600
+    assert model._final_reserve() == reserve
+
+
 def test_a_final_decision_over_its_budget_is_skipped() -> None:
     # One window of two slots, 200-step episodes, four envs: 800 steps expected, over 10% of the 2,048 steps.
     # Nothing is reserved for it, and the two rollouts use the whole budget
@@ -718,7 +749,7 @@ def test_a_final_decision_stops_at_its_cap(
 ) -> None:
     # An estimate that falls short (1 step): the cap stops the pairs before their 200 steps x 4 envs, so nothing
     # is decided and theta_k stays; the steps taken (whole steps of the four envs) still count
-    monkeypatch.setattr(CORE, "_expected_final_steps", lambda self, pairs: 1)
+    monkeypatch.setattr(CORE, "_expected_final_steps", lambda self, pairs, replays=True: 1)
     model, recorder = _pendulum_pairs(
         256, 2, final_steps=final_steps, gate_final_budget=budget_share, gate_kwargs=ALWAYS_PROMOTE
     )

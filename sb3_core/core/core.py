@@ -948,14 +948,19 @@ class CORE(RiskAwareOnPolicyAlgorithm):
         return cap
 
     def _final_reserve(self) -> int:
-        """The env steps kept back from training for the final decision: its expected steps, when they count
-        against the budget and fit its cap; else 0 (no pair scored yet, a decision it would skip, or steps that
-        are the gate's own)."""
+        """The env steps kept back from training for the final decision, when they count against the budget and
+        its expected steps fit its cap (else 0: no pair scored yet, a decision it would skip, or steps that are
+        the gate's own). The reserve is the estimate with live pairs alone (the most windows), at most the cap:
+        with replays the estimate varies with the replay record, and one that grew after the last update was
+        chosen would leave the decision no room."""
         assert self.env is not None
         if not self.gate_counts_budget:
             return 0
-        expected = self._expected_final_steps(self._matched_pairs(self.env.num_envs))
-        return expected if expected <= self._final_cap() else 0
+        pairs = self._matched_pairs(self.env.num_envs)
+        cap = self._final_cap()
+        if not 0 < self._expected_final_steps(pairs) <= cap:
+            return 0
+        return min(self._expected_final_steps(pairs, replays=False), cap)
 
     def _final_decision(self) -> bool:
         """``gate_final_decision``: judge the working actor, the last update, against theta_k on pairs run for
@@ -1015,12 +1020,16 @@ class CORE(RiskAwareOnPolicyAlgorithm):
         final_pairs = getattr(self, "gate_final_pairs", None)  # None in models saved before it existed
         return self.gate_profile.n_seeds if final_pairs is None else int(final_pairs)
 
-    def _expected_final_steps(self, pairs: MatchedPairs) -> int:
+    def _expected_final_steps(self, pairs: MatchedPairs, replays: bool = True) -> int:
         """The env steps of the final decision's pairs: windows x the longest scored episode of the run so far (a
         window lasts until its last pair ends) x the envs; 0 before any pair was scored. The length is the
-        model's own saved state, so a resumed run estimates as the uninterrupted one."""
+        model's own saved state, so a resumed run estimates as the uninterrupted one.
+
+        :param replays: count the second pair a replay unit scores while the replay record lasts; False: live
+            pairs alone, one a slot (the most windows)
+        """
         length = getattr(self, "longest_scored_episode", 0)
-        windows = -(-self._final_quota() // pairs.pairs_per_window(scoring_only=True))
+        windows = -(-self._final_quota() // pairs.pairs_per_window(scoring_only=replays))
         # A sequential window is a unit of two episodes in the one env
         return windows * length * (2 if pairs.sequential else pairs.n_envs)
 
