@@ -85,12 +85,11 @@ run "$python" -m sb3_core.evidence report "$results/fast_cartpole_lane_settings"
 run "$python" -m sb3_core.evidence report "$results/fast_cartpole_tuned_300k" \
     --gate-audit "$results/gate_audit_cartpole_tuned_300k"
 # The adopted settings' suite: their folders, and the suite's runs of the methods that kept their entries (the
-# others renamed out of the way). CORE's and no robust's runs are the within-budget folder's; no robust's earlier
-# ones, whose final decision ran past the budget, are renamed out of the way too
+# others renamed out of the way). CORE's runs are the within-budget folder's
 constant="core=core_constant_rate,core_no_gate=core_no_gate_constant_rate,core_no_history=core_no_history_constant_rate"
 constant="$constant,core_no_history_no_gate=core_no_history_no_gate_constant_rate,core_no_robust=core_no_robust_constant_rate"
 constant="$constant,core_separate_gate=core_separate_gate_constant_rate,ppo_cvar=ppo_cvar_constant_rate"
-run "$python" -m sb3_core.evidence report "$results/fast_cartpole_tuned_adopted_300k:core_no_robust=core_no_robust_past_budget" \
+run "$python" -m sb3_core.evidence report "$results/fast_cartpole_tuned_adopted_300k" \
     --join "$results/fast_cartpole_tuned_adopted_300k_within_budget" "$results/fast_cartpole_tuned_300k_lin_lr_partners" \
     "$results/fast_cartpole_tuned_300k:$constant" \
     --methods core core_no_gate core_no_history core_no_history_no_gate core_no_robust core_separate_gate ppo_cvar \

@@ -50,7 +50,7 @@ def test_the_queue_runs_every_sweep_then_the_reports(tmp_path):
         "fast_cartpole_tuned_300k_lin_lr_replay_limit_every_3.yml",
         "fast_cartpole_tuned_300k_lin_lr_partners.yml",
         "fast_cartpole_tuned_adopted_300k.yml",
-        "fast_cartpole_tuned_adopted_300k_within_budget.yml",  # CORE and no robust, the final decision within budget
+        "fast_cartpole_tuned_adopted_300k_within_budget.yml",  # CORE, the final decision within budget
         "fast_cartpole_tuned_adopted.yml",
         "fast_pendulum_tuned_300k.yml",  # the longest last
     ]
@@ -62,9 +62,8 @@ def test_the_queue_runs_every_sweep_then_the_reports(tmp_path):
     # the adopted suite's report joins the suite's runs of the methods that kept their entries, the rest renamed
     assert f"{tmp_path}/results/fast_cartpole_tuned_300k:core=core_constant_rate," in reports[6]
     assert "ppo_cvar=ppo_cvar_constant_rate --methods" in reports[6] and "--gate-audit" not in reports[6]
-    # CORE's and no robust's runs are the within-budget folder's, no robust's earlier ones renamed out of the way
+    # CORE's runs are the within-budget folder's
     assert f"--join {tmp_path}/results/fast_cartpole_tuned_adopted_300k_within_budget " in reports[6]
-    assert "adopted_300k:core_no_robust=core_no_robust_past_budget --join" in reports[6]
     # each gate audit runs after the sweep whose settings it audits, before the reports
     audit_runs = [c for c in calls if c.split()[0].endswith("gate_audit.py")]
     assert [calls.index(c) for c in audit_runs] == [2, 4, 7, 10]
