@@ -64,7 +64,7 @@ audit gate_audit_cartpole_tuned_300k --tasks sb3_core/CartPoleNoVel-Shift-v0 --s
 sweep fast_cartpole_tuned_300k_lin_lr_replay_limit_every_3 fast_cartpole_tuned_300k_lin_lr_replay_limit_every_3
 sweep fast_cartpole_tuned_300k_lin_lr_partners fast_cartpole_tuned_300k_lin_lr_partners
 sweep fast_cartpole_tuned_adopted_300k fast_cartpole_tuned_adopted_300k
-# Its gated runs again with the final decision's steps within the budget (the CORE code since then)
+# Its CORE runs again, with the final decision's steps within the budget (the CORE code since then)
 sweep fast_cartpole_tuned_adopted_300k_within_budget fast_cartpole_tuned_adopted_300k_within_budget
 sweep fast_cartpole_tuned_adopted fast_cartpole_tuned_adopted
 # The pendulum's tuned suite at three times the budget, where its 100k curves all still rise: the longest, last
