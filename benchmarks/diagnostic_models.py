@@ -65,12 +65,15 @@ class CutEpisodesCORE(CORE):
     cut_every: float = float("inf")
     last_counts: dict[str, Any] | None = None
 
-    def _on_env_step(
-        self, env: VecEnv, pos: int, new_obs: Any, rewards: np.ndarray, dones: np.ndarray, new_states: RNNStates
-    ) -> Any:
+    def _setup_model(self) -> None:
         if self.gate:
             # The gate's own _on_env_step (its pairs and their resets) would be replaced, not joined
             raise ValueError("CutEpisodesCORE cuts a no-gate learner's episodes: build it with gate=False")
+        super()._setup_model()
+
+    def _on_env_step(
+        self, env: VecEnv, pos: int, new_obs: Any, rewards: np.ndarray, dones: np.ndarray, new_states: RNNStates
+    ) -> Any:
         if not hasattr(self, "counts"):
             self.counts: dict[str, Any] = {"ended": 0, "ended_steps": 0, "cut": 0, "cut_steps": 0}
             self._cut_rng = np.random.default_rng(np.random.SeedSequence([int(self.seed or 0), 31]))
